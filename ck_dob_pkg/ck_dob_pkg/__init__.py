@@ -1,0 +1,1 @@
+"""Disturbance observer node and its pure discrete estimator."""

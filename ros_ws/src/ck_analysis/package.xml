@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ck_analysis</name>
+  <version>0.1.0</version>
+  <description>MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report.</description>
+  <maintainer email="maintainers@ckdrive.invalid">ckdrive maintainers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>ck_contract</exec_depend>
+  <exec_depend>ck_plant_pkg</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,88 @@
+# CK61250 longitudinal feed axis: dual-motor anti-backlash rack-and-pinion drive.
+# One file for every node ("/**" matches them all). Each value: unit in its name, source after '#'.
+# "REF" is docs/reference.md (the drive's numbers and formulas). Derived values (reflected
+# inertia, contact ratio, mesh stiffness, mesh frequency, modes) are computed by
+# ck_contract.derived, never typed here.
+/**:
+  ros__parameters:
+    control:
+      period_s: 0.001             # 1 kHz control, as the paper's co-simulation step (REF §1)
+      drive: dual                 # dual = master + slave preload; single = the paper's baseline (one motor, PID)
+    plant:
+      substeps: 10                # fixed-step RK4 substeps per control period (convergence: tests/unit/plant)
+    motor:
+      inertia_kgm2: 0.00636       # Siemens 1FT7086 class rotor inertia (REF §2)
+      viscous_Nms_per_rad: 0.002  # bearing + iron losses, assumed (≈ 0.2 Nm at 1000 rpm)
+      torque_limit_Nm: 120.0      # 1FT7086 Mmax (REF §2)
+      rated_torque_Nm: 28.0       # 1FT7086 M0 (REF §2)
+      max_speed_rad_s: 471.0      # 4500 rpm mechanical limit of the class, assumed
+    servo:
+      natural_freq_Hz: 600.0      # torque-loop (current loop) bandwidth of a 1FT7 drive, second-order lag (paper §4.1)
+      damping_ratio: 0.7          # paper §4.1 servo model damping
+    reducer:
+      ratio: 50.0                 # two-stage planetary; 50 keeps thrust + preload under Mmax (REF §2 warning)
+      efficiency: 0.95            # WITTENSTEIN SP+ class (REF §2)
+      stiffness_Nm_per_rad: 1.4e+7 # output torsional stiffness, high-torque planetary class (REF §2 table)
+      damping_ratio: 0.03         # structural damping of the branch spring, assumed (steel gearing 0.02-0.05)
+      backlash_arcmin: 1.0        # output backlash, 1-3 arcmin class (REF §2)
+    gear:
+      module_m: 0.008             # paper: module 8 mm
+      teeth: 20                   # paper: 20 pinion teeth
+      pressure_angle_deg: 20.0    # standard involute (REF §2)
+      face_width_m: 0.08          # 10 x module (REF §2)
+      helix_angle_deg: 0.0        # spur rack; overlap ratio reported when set
+      addendum_coef: 1.0          # standard tooth ha* = 1 (REF §2 contact ratio: ra1 = 88 mm, ha2 = 8 mm)
+      single_pair_stiffness_N_per_mm_um: 14.2  # c' ISO 6336-1 method B, z = 20, x = 0, rack (REF §2)
+      stiffness_model: rectangular  # rectangular wave, or fourier (its series truncated at fourier_harmonics)
+      fourier_harmonics: 5        # harmonics kept when stiffness_model = fourier
+      backlash_m: 0.00015         # circumferential rack-pinion backlash at the pitch line, 0.1-0.2 mm for m = 8 (REF §2)
+      pinion_spacing_m: 0.16      # centre distance of the two pinions = pitch diameter (paper §2.1)
+    rack:
+      mount_stiffness_N_per_m: 5.0e+9  # rack segment + bolted mounting, per pinion contact, assumed
+      pitch_error_amplitude_m: 2.0e-6 # single pitch deviation, periodic per tooth, ISO 1328 grade 5-6 class, assumed
+      cumulative_pitch_error_m_per_m: 4.0e-6  # cumulative pitch error along the rack, assumed
+    carriage:
+      mass_kg: 10000.0            # not published for CK61250; 8-15 t assumed (REF §2)
+      structure_stiffness_N_per_m: 2.0e+10  # tool-to-scale-head structure, elastic error under cutting load, assumed
+    friction:
+      mu: 0.003                   # rolling guides 0.002-0.004 (REF §2)
+      drag_N: 500.0               # way-cover drag (REF §2)
+      breakaway_ratio: 1.5        # breakaway / Coulomb force, Simscape form (REF §3)
+      breakaway_velocity_m_s: 0.001  # Stribeck breakaway velocity (REF §3)
+      viscous_Ns_per_m: 2000.0    # guide + seal viscous loss, assumed
+    thermal:
+      expansion_per_K: 11.7e-6    # steel (paper, REF §1)
+      temperature_rise_K: 0.0     # bed/scale temperature rise reached at rise_time_s (scenarios set it)
+      rise_time_s: 10.0           # linear rise from 0 to temperature_rise_K over this time
+      reference_position_m: 0.0   # scale zero: thermal growth alpha * (x - x0) * dT
+    scale:
+      resolution_m: 1.0e-7        # linear scale 0.1 um resolution (Heidenhain LB class)
+    master:
+      position_gain_per_s: 300.0  # Kp position loop (set by ckdrive design tuner, 62 deg target)
+      velocity_ff: 0.95           # Kvff (paper)
+      accel_ff: 0.0               # torque feedforward from reference acceleration, off as in the paper
+      speed_gain_Nms_per_rad: 4.0 # speed PI proportional gain on motor speed
+      speed_integral_time_s: 0.01 # speed PI integral time
+      dob_compensation: true      # add the DOB estimate as torque feedforward
+    slave:
+      force_gain: 0.5             # force-loop proportional gain (N of mesh force per N error, scaled to torque)
+      force_integral_time_s: 0.01 # force-loop integral time
+      speed_sync_gain_Nms_per_rad: 2.0  # speed coupling to the master motor (velocity averaging, FANUC tandem)
+      preload_mode: adaptive      # fixed (FANUC/Heidenhain) or adaptive: max(min_N, ratio * |DOB estimate|)
+      preload_fixed_N: 8000.0     # fixed-mode preload; paper runs show 5-10 kN
+      preload_min_N: 5000.0       # adaptive floor (paper: 5-10 kN seen)
+      preload_ratio: 0.15         # adaptive share of |cutting force estimate|, paper 15-20 %
+      preload_rate_N_per_s: 50000.0  # rate limit so the preload never kicks
+    dob:
+      cutoff_Hz: 20.0             # Q-filter cut-off g / (2 pi)
+      nominal_mass_scale: 1.0     # nominal mass M_n = scale * (carriage + reflected motors)
+    baseline:
+      kp_N_per_m: 2.0e+8           # PID proportional gain (set by the baseline tuner, 50 deg target)
+      ki_N_per_m_s: 4.0e+9         # PID integral gain
+      kd_Ns_per_m: 1.5e+6          # PID derivative gain
+      derivative_filter_Hz: 300.0 # first-order filter on the derivative
+    protection:
+      following_error_limit_m: 0.005  # drive trips when |x_ref - x_scale| exceeds it
+      state_limit_m: 10.0         # any |position| beyond it is divergence
+    lockstep:
+      timeout_s: 5.0              # a node waiting longer than this for a step's input aborts the run

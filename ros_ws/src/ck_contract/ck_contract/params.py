@@ -1,0 +1,257 @@
+"""Parameter schema, loading and validation for the CK61250 drive.
+
+Parameters are flat dotted names (``group.name_unit``) as ROS 2 flattens nested YAML under
+``ros__parameters``. Every value is checked against its :class:`Spec` (type, range, choices)
+before any node starts; cross-parameter checks follow in :func:`validate`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ck_contract.errors import ParameterError
+
+Value = float | int | str | bool
+Params = dict[str, Value]
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Allowed values of one parameter.
+
+    ``kind`` is ``float``, ``int``, ``str`` or ``bool``; ``lo``/``hi`` bound numbers, with
+    ``lo_open`` meaning the bound itself is not allowed; ``choices`` lists allowed strings.
+    """
+
+    kind: type
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    choices: tuple[str, ...] = ()
+
+    def allowed(self) -> str:
+        """Human-readable statement of what is allowed."""
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.kind is bool:
+            return "true or false"
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"a {self.kind.__name__} in {'(' if self.lo_open else '['}{lo}, {hi}]"
+
+
+def _pos(hi: float | None = None) -> Spec:
+    return Spec(float, 0.0, hi, lo_open=True)
+
+
+def _nonneg(hi: float | None = None) -> Spec:
+    return Spec(float, 0.0, hi)
+
+
+SCHEMA: dict[str, Spec] = {
+    "control.period_s": Spec(float, 1e-5, 0.01),
+    "control.drive": Spec(str, choices=("dual", "single")),
+    "plant.substeps": Spec(int, 1, 1000),
+    "motor.inertia_kgm2": _pos(10.0),
+    "motor.viscous_Nms_per_rad": _nonneg(100.0),
+    "motor.torque_limit_Nm": _pos(1e4),
+    "motor.rated_torque_Nm": _pos(1e4),
+    "motor.max_speed_rad_s": _pos(2e4),
+    "servo.natural_freq_Hz": _pos(2e4),
+    "servo.damping_ratio": _pos(10.0),
+    "reducer.ratio": Spec(float, 1.0, 1000.0),
+    "reducer.efficiency": Spec(float, 0.0, 1.0, lo_open=True),
+    "reducer.stiffness_Nm_per_rad": _pos(1e12),
+    "reducer.damping_ratio": _nonneg(2.0),
+    "reducer.backlash_arcmin": _nonneg(60.0),
+    "gear.module_m": Spec(float, 1e-4, 0.1),
+    "gear.teeth": Spec(int, 12, 200),
+    "gear.pressure_angle_deg": Spec(float, 10.0, 30.0),
+    "gear.face_width_m": _pos(1.0),
+    "gear.helix_angle_deg": Spec(float, 0.0, 45.0),
+    "gear.addendum_coef": Spec(float, 0.5, 1.5),
+    "gear.single_pair_stiffness_N_per_mm_um": _pos(100.0),
+    "gear.stiffness_model": Spec(str, choices=("rectangular", "fourier", "mean")),
+    "gear.fourier_harmonics": Spec(int, 1, 50),
+    "gear.backlash_m": _nonneg(0.01),
+    "gear.pinion_spacing_m": _nonneg(10.0),
+    "rack.mount_stiffness_N_per_m": _pos(1e13),
+    "rack.pitch_error_amplitude_m": _nonneg(1e-3),
+    "rack.cumulative_pitch_error_m_per_m": _nonneg(1e-3),
+    "carriage.mass_kg": _pos(1e6),
+    "carriage.structure_stiffness_N_per_m": _pos(1e14),
+    "friction.mu": _nonneg(0.5),
+    "friction.drag_N": _nonneg(1e5),
+    "friction.breakaway_ratio": Spec(float, 1.0, 10.0),
+    "friction.breakaway_velocity_m_s": _pos(1.0),
+    "friction.viscous_Ns_per_m": _nonneg(1e7),
+    "thermal.expansion_per_K": _nonneg(1e-4),
+    "thermal.temperature_rise_K": Spec(float, -50.0, 50.0),
+    "thermal.rise_time_s": _pos(1e6),
+    "thermal.reference_position_m": Spec(float, -100.0, 100.0),
+    "scale.resolution_m": _nonneg(1e-3),
+    "master.position_gain_per_s": _pos(1e4),
+    "master.velocity_ff": Spec(float, 0.0, 1.5),
+    "master.accel_ff": Spec(float, 0.0, 1.5),
+    "master.speed_gain_Nms_per_rad": _pos(1e4),
+    "master.speed_integral_time_s": _pos(10.0),
+    "master.dob_compensation": Spec(bool),
+    "slave.force_gain": _nonneg(100.0),
+    "slave.force_integral_time_s": _pos(10.0),
+    "slave.speed_sync_gain_Nms_per_rad": _nonneg(1e4),
+    "slave.preload_mode": Spec(str, choices=("fixed", "adaptive")),
+    "slave.preload_fixed_N": _nonneg(1e6),
+    "slave.preload_min_N": _nonneg(1e6),
+    "slave.preload_ratio": Spec(float, 0.0, 1.0),
+    "slave.preload_rate_N_per_s": _pos(1e9),
+    "dob.cutoff_Hz": _pos(1e4),
+    "dob.nominal_mass_scale": Spec(float, 0.1, 10.0),
+    "baseline.kp_N_per_m": _pos(1e13),
+    "baseline.ki_N_per_m_s": _nonneg(1e15),
+    "baseline.kd_Ns_per_m": _nonneg(1e12),
+    "baseline.derivative_filter_Hz": _pos(1e5),
+    "protection.following_error_limit_m": _pos(1.0),
+    "protection.state_limit_m": _pos(1e4),
+    "lockstep.timeout_s": Spec(float, 0.1, 600.0),
+}
+
+DEFAULT_FILE_NAME = "ck61250.yaml"
+
+
+def default_params_path() -> Path:
+    """Path of the packaged CK61250 default parameter file."""
+    return Path(str(resources.files("ck_contract").joinpath("config", DEFAULT_FILE_NAME)))
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Params:
+    flat: Params = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(_flatten(value, name + "."))
+        else:
+            flat[name] = value
+    return flat
+
+
+def read_params_file(path: str | Path) -> Params:
+    """Read a ROS 2 parameter YAML file and return its flat ``ros__parameters``.
+
+    Every node section (``/**``, ``plant``, ...) is merged in file order. Raises
+    :class:`ParameterError` for a missing, unreadable or malformed file.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"parameter file {str(path)!r} is not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise ParameterError(
+            f"parameter file {str(path)!r} must map node names to 'ros__parameters' sections"
+        )
+    flat: Params = {}
+    for node, section in doc.items():
+        if not isinstance(section, Mapping) or "ros__parameters" not in section:
+            raise ParameterError(
+                f"parameter file {str(path)!r}: section {node!r} has no 'ros__parameters' mapping"
+            )
+        body = section["ros__parameters"]
+        if not isinstance(body, Mapping):
+            raise ParameterError(
+                f"parameter file {str(path)!r}: {node!r}.ros__parameters must be a mapping"
+            )
+        flat.update(_flatten(body))
+    return flat
+
+
+def _coerce(name: str, value: Any, spec: Spec) -> Value:
+    kind = spec.kind
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+    elif kind is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+    elif kind is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif kind is str:
+        if isinstance(value, str):
+            return value
+    raise ParameterError(
+        f"parameter {name!r} = {value!r} has type {type(value).__name__}; allowed: {spec.allowed()}"
+    )
+
+
+def check_value(name: str, value: Any) -> Value:
+    """Check one value against the schema; return it coerced (int -> float where a float is due)."""
+    spec = SCHEMA.get(name)
+    if spec is None:
+        raise ParameterError(f"unknown parameter {name!r}; known parameters: see docs/parameters.md")
+    v = _coerce(name, value, spec)
+    if spec.choices and v not in spec.choices:
+        raise ParameterError(f"parameter {name!r} = {v!r}; allowed: {spec.allowed()}")
+    if isinstance(v, (int, float)) and not isinstance(v, bool):
+        if not math.isfinite(v):
+            raise ParameterError(f"parameter {name!r} = {v!r} is not finite; allowed: {spec.allowed()}")
+        low_bad = spec.lo is not None and (v <= spec.lo if spec.lo_open else v < spec.lo)
+        high_bad = spec.hi is not None and v > spec.hi
+        if low_bad or high_bad:
+            raise ParameterError(f"parameter {name!r} = {v!r} is out of range; allowed: {spec.allowed()}")
+    return v
+
+
+def validate(raw: Mapping[str, Any]) -> Params:
+    """Validate a complete flat parameter set: names, types, ranges, then cross-checks.
+
+    Returns the coerced parameters. Raises :class:`ParameterError` naming the first bad input.
+    """
+    unknown = sorted(set(raw) - set(SCHEMA))
+    if unknown:
+        check_value(unknown[0], raw[unknown[0]])
+    missing = sorted(set(SCHEMA) - set(raw))
+    if missing:
+        raise ParameterError(f"parameter {missing[0]!r} is missing; allowed: {SCHEMA[missing[0]].allowed()}")
+    params: Params = {name: check_value(name, raw[name]) for name in SCHEMA}
+    from ck_contract.derived import cross_check  # local import: derived depends on this module
+
+    cross_check(params)
+    return params
+
+
+def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Params:
+    """Load the default file (or ``path``), merge over the defaults, apply ``overrides``, validate.
+
+    A user file may hold a subset of the parameters: the CK61250 defaults fill the rest.
+    """
+    merged: dict[str, Any] = dict(read_params_file(default_params_path()))
+    if path is not None:
+        merged.update(read_params_file(path))
+    if overrides:
+        merged.update(overrides)
+    return validate(merged)
+
+
+def params_to_yaml(params: Mapping[str, Value]) -> str:
+    """Serialise a flat parameter set as a ROS 2 parameter file for every node (``/**``)."""
+    tree: dict[str, Any] = {}
+    for name, value in params.items():
+        node = tree
+        *groups, leaf = name.split(".")
+        for g in groups:
+            node = node.setdefault(g, {})
+        node[leaf] = value
+    return yaml.safe_dump({"/**": {"ros__parameters": tree}}, sort_keys=True)

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Create .venv/ at the repository root with every pinned dependency and every package of the
+# workspace installed editable; `ckdrive` lands in .venv/bin/. Idempotent: a second run only
+# checks that the environment matches requirements.txt.
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+python=${PYTHON:-python3}
+stamp=.venv/.ckdrive-setup
+want=$(cat requirements.txt scripts/setup.sh ros_ws/src/*/setup.py ck_*/setup.py | sha256sum | cut -d' ' -f1)
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  exit 0
+fi
+echo "setup: creating .venv (pinned wheels from requirements.txt)" >&2
+"$python" -m venv .venv
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --upgrade pip setuptools wheel 2>&1 | grep -v '^WARNING: Location' >&2 || true
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v '^WARNING: Location' >&2 || true
+.venv/bin/python -c "import rclpy, mcap, numba, control" >/dev/null
+pkgs=(ros_ws/src/ck_contract ck_plant_pkg ck_master_ctrl_pkg ck_slave_force_pkg ck_dob_pkg ros_ws/src/ck_analysis ros_ws/src/ck_drive)
+args=()
+for p in "${pkgs[@]}"; do args+=(-e "$p"); done
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation "${args[@]}" 2>&1 | grep -v '^WARNING: Location' >&2 || true
+test -x .venv/bin/ckdrive
+echo "$want" > "$stamp"
+echo "setup: .venv ready" >&2
