@@ -13,13 +13,18 @@ if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
 fi
 echo "setup: creating .venv (pinned wheels from requirements.txt)" >&2
 "$python" -m venv .venv
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --upgrade pip setuptools wheel 2>&1 | grep -v '^WARNING: Location' >&2 || true
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v '^WARNING: Location' >&2 || true
+log=.venv/.setup.log
+pip_install() {
+  .venv/bin/python -m pip install --quiet --disable-pip-version-check "$@" >>"$log" 2>&1 || {
+    grep -v '^WARNING: Location' "$log" >&2; echo "setup: pip install $* failed (log: $log)" >&2; exit 1; }
+}
+: >"$log"
+pip_install -r requirements.txt
 .venv/bin/python -c "import rclpy, mcap, numba, control" >/dev/null
 pkgs=(ros_ws/src/ck_contract ck_plant_pkg ck_master_ctrl_pkg ck_slave_force_pkg ck_dob_pkg ros_ws/src/ck_analysis ros_ws/src/ck_drive)
 args=()
 for p in "${pkgs[@]}"; do args+=(-e "$p"); done
-.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation "${args[@]}" 2>&1 | grep -v '^WARNING: Location' >&2 || true
+pip_install --no-deps --no-build-isolation "${args[@]}"
 test -x .venv/bin/ckdrive
 echo "$want" > "$stamp"
 echo "setup: .venv ready" >&2

@@ -19,7 +19,7 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder_node = ck_drive.recorder_node:main',
-            'ckdrive = ck_drive.cli:main'
+            'ckdrive = ck_drive.cli:console_main'
         ],
     },
 )

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from ck_contract.errors import ParameterError
 
 ARCMIN_RAD = math.pi / (180.0 * 60.0)
+PRELOAD_HEADROOM_SHARE = 0.9  # preload cap as a share of the motor force limit: room for the force loop
 RK4_STABILITY_LIMIT = 2.5  # |lambda| dt_sub must stay below this (RK4 real-axis limit is 2.785)
 
 
@@ -152,3 +153,17 @@ def cross_check(p: Mapping[str, float | int | str | bool]) -> None:
                 f"({d.motor_force_limit_N:.0f} N = torque_limit * ratio * efficiency / pitch radius); "
                 f"allowed: [0, {d.motor_force_limit_N:.0f}]"
             )
+
+
+def preload_cap_N(p: Mapping[str, float | int | str | bool]) -> float:
+    """Largest preload the slave may hold (N): PRELOAD_HEADROOM_SHARE of one motor's force limit."""
+    return PRELOAD_HEADROOM_SHARE * derive(p).motor_force_limit_N
+
+
+def initial_preload_N(p: Mapping[str, float | int | str | bool]) -> float:
+    """Preload the run starts with (N): the fixed preload, or the adaptive floor (the target for a
+    zero disturbance estimate), capped by :func:`preload_cap_N`; 0 for the one-motor baseline."""
+    if p["control.drive"] != "dual":
+        return 0.0
+    target = float(p["slave.preload_fixed_N"] if p["slave.preload_mode"] == "fixed" else p["slave.preload_min_N"])
+    return min(target, preload_cap_N(p))

@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from ck_contract.errors import ParameterError
+from ck_contract.scenarios import SCENARIO_NAMES
 
 Value = float | int | str | bool
 Params = dict[str, Value]
@@ -120,6 +121,8 @@ SCHEMA: dict[str, Spec] = {
     "protection.following_error_limit_m": _pos(1.0),
     "protection.state_limit_m": _pos(1e4),
     "lockstep.timeout_s": Spec(float, 0.1, 600.0),
+    "run.scenario": Spec(str, choices=SCENARIO_NAMES),
+    "run.scenario_file": Spec(str),
 }
 
 DEFAULT_FILE_NAME = "ck61250.yaml"
@@ -144,8 +147,7 @@ def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Params:
 def read_params_file(path: str | Path) -> Params:
     """Read a ROS 2 parameter YAML file and return its flat ``ros__parameters``.
 
-    Every node section (``/**``, ``plant``, ...) is merged in file order. Raises
-    :class:`ParameterError` for a missing, unreadable or malformed file.
+    Raises :class:`ParameterError` for a missing, unreadable or malformed file.
     """
     path = Path(path)
     try:
@@ -154,25 +156,25 @@ def read_params_file(path: str | Path) -> Params:
         raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc}") from None
+    return parse_params_text(text, source=repr(str(path)))
+
+
+def parse_params_text(text: str, source: str = "parameter text") -> Params:
+    """Parse ROS 2 parameter YAML text; every node section (``/**``, ``plant``, ...) is merged
+    in file order into one flat mapping of dotted names."""
     try:
         doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise ParameterError(f"parameter file {str(path)!r} is not valid YAML: {exc}") from None
+        raise ParameterError(f"parameter file {source} is not valid YAML: {exc}") from None
     if not isinstance(doc, Mapping):
-        raise ParameterError(
-            f"parameter file {str(path)!r} must map node names to 'ros__parameters' sections"
-        )
+        raise ParameterError(f"parameter file {source} must map node names to 'ros__parameters' sections")
     flat: Params = {}
     for node, section in doc.items():
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParameterError(
-                f"parameter file {str(path)!r}: section {node!r} has no 'ros__parameters' mapping"
-            )
+            raise ParameterError(f"parameter file {source}: section {node!r} has no 'ros__parameters' mapping")
         body = section["ros__parameters"]
         if not isinstance(body, Mapping):
-            raise ParameterError(
-                f"parameter file {str(path)!r}: {node!r}.ros__parameters must be a mapping"
-            )
+            raise ParameterError(f"parameter file {source}: {node!r}.ros__parameters must be a mapping")
         flat.update(_flatten(body))
     return flat
 

@@ -86,3 +86,6 @@
       state_limit_m: 10.0         # any |position| beyond it is divergence
     lockstep:
       timeout_s: 5.0              # a node waiting longer than this for a step's input aborts the run
+    run:
+      scenario: reversal_disturbance  # which scenario the nodes play (ckdrive scenarios lists them)
+      scenario_file: ""           # optional JSON scenario file overriding the built-in one ("" = none)

@@ -1,0 +1,56 @@
+"""The master node's work for one step, shared by the node and the direct executor.
+
+Dual drive: :class:`~ck_master_ctrl_pkg.master_law.MasterController`; single-motor baseline:
+:class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection trips here,
+as a CNC drive's position controller does.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from ck_contract.errors import CkDriveError
+from ck_contract.timebase import time_s
+from ck_master_ctrl_pkg.baseline import BaselinePid
+from ck_master_ctrl_pkg.master_law import MasterController
+from ck_master_ctrl_pkg.trajectory import RefSample, make_trajectory
+
+
+class FollowingErrorTrip(CkDriveError):
+    """|reference - scale position| exceeded protection.following_error_limit_m."""
+
+
+class MasterStage:
+    """Reference sampling + position control for step ``k``."""
+
+    def __init__(self, params: Mapping[str, Any], trajectory_spec: Mapping[str, Any]) -> None:
+        self._period_s = float(params["control.period_s"])
+        self._limit_m = float(params["protection.following_error_limit_m"])
+        self._trajectory = make_trajectory(trajectory_spec)
+        self._dual = params["control.drive"] == "dual"
+        self._master = MasterController(params)
+        self._baseline = BaselinePid(params)
+
+    def step(
+        self, k: int, scale_position_m: float, master_speed_rad_s: float, dob_prev_N: float | None
+    ) -> tuple[float, RefSample]:
+        """Torque command (Nm) and the reference sample of step ``k``.
+
+        ``dob_prev_N`` is the DOB estimate of step ``k-1`` (``None`` at ``k = 0``: 0 N).
+        Raises :class:`FollowingErrorTrip` when the following error exceeds its limit.
+        """
+        ref = self._trajectory.sample(time_s(k, self._period_s))
+        error_m = ref.position_m - scale_position_m
+        if abs(error_m) > self._limit_m:
+            raise FollowingErrorTrip(
+                f"following-error trip at step {k}: |x_ref - x_scale| = {abs(error_m) * 1e3:.3f} mm exceeds "
+                f"protection.following_error_limit_m = {self._limit_m * 1e3:.3f} mm"
+            )
+        if self._dual:
+            torque_Nm = self._master.step(
+                ref, scale_position_m, master_speed_rad_s, 0.0 if dob_prev_N is None else dob_prev_N
+            )
+        else:
+            torque_Nm = self._baseline.step(ref, scale_position_m)
+        return torque_Nm, ref

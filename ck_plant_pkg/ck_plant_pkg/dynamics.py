@@ -1,0 +1,321 @@
+"""Right-hand side and fixed-step RK4 integrator of the 10-state drive model (compiled kernels).
+
+State ``y`` (docs/architecture.md): master motor angle and speed, slave motor angle and speed,
+carriage position and velocity, master and slave air-gap torque with their rates. Equations:
+
+- servo: ``tau'' = w_n^2 (sat(tau_cmd) - tau) - 2 zeta w_n tau'``;
+- branch ``b`` deflection at the pitch line: ``delta_b = (r/i) theta_b - x - e_pitch(x + s_b)``,
+  stiffness ``k_b = 1 / (1/k_red + 1/k_mesh(x + s_b) + 1/k_rack)``, force ``F_b`` by the
+  ElastoBacklash law with damping ``c_b`` on ``d(delta_b)/dt``;
+- motor: ``J omega_b' = tau_b - c_m omega_b - load_b``, ``load_b = F_b (r/i) / eta`` when the motor
+  drives (``F_b omega_b >= 0``), ``F_b (r/i) eta`` when it is driven (see
+  :func:`motor_load_torque_Nm` for the regularisation at standstill);
+- carriage: ``M v' = sum_b F_b (1 + e_pitch'(x + s_b)) + F_friction(v) + F_cut``;
+- single drive (``control.drive: single``): the slave branch is absent and its states stay 0.
+
+The factor ``1 + e_pitch'`` is the local transmission ratio of a rack whose flanks are displaced
+by ``e_pitch(x)``: it is the virtual-work partner of the ``-e_pitch(x)`` term in ``delta_b``, so
+with damping, friction and losses off the model conserves energy exactly.
+
+All parameters travel in one flat float64 array built once by :func:`parameter_array`; the
+``P_*`` constants index it and the ``Y_*`` constants index the state. Kernels run with
+``fastmath`` off, so results are bit-for-bit deterministic, and with ``error_model="numpy"``
+(a division by zero gives inf/nan, caught by :func:`first_invalid_state`, instead of raising).
+The small helpers that take the parameter array are inlined (``inline="always"``) so that the
+array is not reference-counted at every call of the right-hand side. Compiled code is cached
+(``cache=True``); numba keys each cache entry on its own source file only, so after editing a
+helper module (backlash, friction, mesh_stiffness, error_sources) delete the package's
+``__pycache__/*.nbi`` and ``*.nbc`` files, or the kernels here keep the old helper.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from numba import njit
+
+from ck_contract.derived import derive
+from ck_plant_pkg.backlash import contact_force_N, spring_energy_J
+from ck_plant_pkg.error_sources import pitch_error_m
+from ck_plant_pkg.friction import COULOMB_VELOCITY_SHARE, breakaway_force_N, coulomb_force_N, friction_force_N
+from ck_plant_pkg.mesh_stiffness import MODEL_CODES, mesh_stiffness_N_per_m
+
+STATE_NAMES: tuple[str, ...] = (
+    "master_angle_rad",
+    "master_speed_rad_s",
+    "slave_angle_rad",
+    "slave_speed_rad_s",
+    "carriage_position_m",
+    "carriage_velocity_m_s",
+    "master_torque_Nm",
+    "master_torque_rate_Nm_s",
+    "slave_torque_Nm",
+    "slave_torque_rate_Nm_s",
+)
+N_STATES = len(STATE_NAMES)
+(Y_THETA_M, Y_OMEGA_M, Y_THETA_S, Y_OMEGA_S, Y_X, Y_V, Y_TAU_M, Y_DTAU_M, Y_TAU_S, Y_DTAU_S) = range(N_STATES)
+
+# Parameter array layout.
+P_LEVER_M_PER_RAD = 0  # r / i: pitch-line travel per motor radian
+P_EFFICIENCY = 1
+P_MOTOR_INERTIA_KGM2 = 2
+P_MOTOR_VISCOUS_NMS = 3
+P_TORQUE_LIMIT_NM = 4
+P_SERVO_OMEGA_RAD_S = 5
+P_SERVO_ZETA = 6
+P_SERIES_COMPLIANCE_M_PER_N = 7  # 1/k_red + 1/k_rack
+P_HALF_GAP_M = 8
+P_BRANCH_DAMPING_NS_PER_M = 9
+P_PITCH_M = 10
+P_SINGLE_PAIR_N_PER_M = 11
+P_DOUBLE_PAIR_N_PER_M = 12
+P_DOUBLE_SHARE = 13
+P_MESH_MODEL = 14
+P_HARMONICS = 15
+P_PITCH_ERROR_AMPLITUDE_M = 16
+P_CUMULATIVE_PITCH_ERROR = 17
+P_SLAVE_OFFSET_M = 18
+P_CARRIAGE_MASS_KG = 19
+P_COULOMB_N = 20
+P_BREAKAWAY_N = 21
+P_BREAKAWAY_VELOCITY_M_S = 22
+P_GUIDE_VISCOUS_NS_PER_M = 23
+P_DUAL = 24
+P_STATE_LIMIT_M = 25
+P_LOSS_SPEED_RAD_S = 26
+N_PARAMETERS = 27
+
+
+def parameter_array(params: Mapping[str, float | int | str | bool]) -> np.ndarray:
+    """Flat float64 parameter array of the kernels from a validated parameter set."""
+    d = derive(params)
+    ratio = float(params["reducer.ratio"])
+    p = np.zeros(N_PARAMETERS)
+    p[P_LEVER_M_PER_RAD] = d.pitch_radius_m / ratio
+    p[P_EFFICIENCY] = float(params["reducer.efficiency"])
+    p[P_MOTOR_INERTIA_KGM2] = float(params["motor.inertia_kgm2"])
+    p[P_MOTOR_VISCOUS_NMS] = float(params["motor.viscous_Nms_per_rad"])
+    p[P_TORQUE_LIMIT_NM] = float(params["motor.torque_limit_Nm"])
+    p[P_SERVO_OMEGA_RAD_S] = 2.0 * math.pi * float(params["servo.natural_freq_Hz"])
+    p[P_SERVO_ZETA] = float(params["servo.damping_ratio"])
+    rack_N_per_m = float(params["rack.mount_stiffness_N_per_m"])
+    p[P_SERIES_COMPLIANCE_M_PER_N] = 1.0 / d.reducer_stiffness_N_per_m + 1.0 / rack_N_per_m
+    p[P_HALF_GAP_M] = 0.5 * d.total_backlash_m
+    p[P_BRANCH_DAMPING_NS_PER_M] = d.branch_damping_Ns_per_m
+    p[P_PITCH_M] = d.pitch_m
+    p[P_SINGLE_PAIR_N_PER_M] = d.single_pair_stiffness_N_per_m
+    p[P_DOUBLE_PAIR_N_PER_M] = d.double_pair_stiffness_N_per_m
+    p[P_DOUBLE_SHARE] = d.contact_ratio - 1.0
+    p[P_MESH_MODEL] = MODEL_CODES[str(params["gear.stiffness_model"])]
+    p[P_HARMONICS] = int(params["gear.fourier_harmonics"])
+    p[P_PITCH_ERROR_AMPLITUDE_M] = float(params["rack.pitch_error_amplitude_m"])
+    p[P_CUMULATIVE_PITCH_ERROR] = float(params["rack.cumulative_pitch_error_m_per_m"])
+    p[P_SLAVE_OFFSET_M] = float(params["gear.pinion_spacing_m"])
+    p[P_CARRIAGE_MASS_KG] = float(params["carriage.mass_kg"])
+    p[P_COULOMB_N] = coulomb_force_N(params)
+    p[P_BREAKAWAY_N] = breakaway_force_N(params)
+    p[P_BREAKAWAY_VELOCITY_M_S] = float(params["friction.breakaway_velocity_m_s"])
+    p[P_GUIDE_VISCOUS_NS_PER_M] = float(params["friction.viscous_Ns_per_m"])
+    p[P_DUAL] = 1.0 if params["control.drive"] == "dual" else 0.0
+    p[P_STATE_LIMIT_M] = float(params["protection.state_limit_m"])
+    loss_speed_m_s = COULOMB_VELOCITY_SHARE * float(params["friction.breakaway_velocity_m_s"])
+    p[P_LOSS_SPEED_RAD_S] = loss_speed_m_s / p[P_LEVER_M_PER_RAD]
+    return p
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def branch_stiffness_N_per_m(x_m: float, offset_m: float, p: np.ndarray) -> float:
+    """Series stiffness (N/m) of a branch whose pinion sits at ``x_m + offset_m`` on the rack."""
+    k_mesh = mesh_stiffness_N_per_m(
+        x_m + offset_m, p[P_PITCH_M], p[P_SINGLE_PAIR_N_PER_M], p[P_DOUBLE_PAIR_N_PER_M], p[P_DOUBLE_SHARE],
+        int(p[P_MESH_MODEL]), int(p[P_HARMONICS]),
+    )
+    return 1.0 / (p[P_SERIES_COMPLIANCE_M_PER_N] + 1.0 / k_mesh)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rack_offset_m(x_m: float, offset_m: float, p: np.ndarray) -> tuple[float, float]:
+    """Rack pitch error (m) under a pinion at ``x_m + offset_m`` and the transmission ``1 + e_pitch'`` (-)."""
+    error_m, slope = pitch_error_m(
+        x_m + offset_m, p[P_PITCH_M], p[P_PITCH_ERROR_AMPLITUDE_M], p[P_CUMULATIVE_PITCH_ERROR]
+    )
+    return error_m, 1.0 + slope
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def branch_deflection_m(
+    theta_rad: float, omega_rad_s: float, x_m: float, v_m_s: float, offset_m: float, p: np.ndarray
+) -> tuple[float, float, float]:
+    """Branch deflection (m), its rate (m/s) and the transmission ``1 + e_pitch'`` (-)."""
+    error_m, transmission = rack_offset_m(x_m, offset_m, p)
+    lever = p[P_LEVER_M_PER_RAD]
+    return lever * theta_rad - x_m - error_m, lever * omega_rad_s - v_m_s * transmission, transmission
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def branch_force_N(
+    theta_rad: float, omega_rad_s: float, x_m: float, v_m_s: float, offset_m: float, p: np.ndarray
+) -> tuple[float, float]:
+    """Mesh force of a branch on the carriage along +x (N) and the transmission ``1 + e_pitch'`` (-)."""
+    deflection_m, rate_m_s, transmission = branch_deflection_m(theta_rad, omega_rad_s, x_m, v_m_s, offset_m, p)
+    stiffness = branch_stiffness_N_per_m(x_m, offset_m, p)
+    force_N = contact_force_N(deflection_m, rate_m_s, p[P_HALF_GAP_M], stiffness, p[P_BRANCH_DAMPING_NS_PER_M])
+    return force_N, transmission
+
+
+@njit(cache=True, error_model="numpy")
+def branch_spring_energy_J(theta_rad: float, x_m: float, offset_m: float, p: np.ndarray) -> float:
+    """Elastic energy (J) stored in a branch: zero while its deflection is inside the gap."""
+    deflection_m, _, _ = branch_deflection_m(theta_rad, 0.0, x_m, 0.0, offset_m, p)
+    return spring_energy_J(deflection_m, p[P_HALF_GAP_M], branch_stiffness_N_per_m(x_m, offset_m, p))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def motor_load_torque_Nm(force_N: float, omega_rad_s: float, p: np.ndarray) -> float:
+    """Load torque (Nm) of a branch force on its motor, with the reducer's meshing loss.
+
+    Written as the ideal torque ``F (r/i)`` plus a loss torque that always opposes the motor speed:
+
+        load = F (r/i) + |F (r/i)| * c * tanh(omega / omega_loss),
+        c = 1/eta - 1 when the motor drives (F omega >= 0),  c = 1 - eta when it is driven.
+
+    For ``|omega| >> omega_loss`` this is ``F (r/i) / eta`` driving and ``F (r/i) eta`` driven. The
+    ``tanh`` replaces the sign of the speed like the Coulomb term of the guide friction (``omega_loss``
+    is ``v_Coul`` at the pitch line): the law is continuous and passive, a standstill holds with the
+    ideal torque ``F (r/i)``, and an explicit integrator does not chatter (ratchet) at zero speed.
+    """
+    torque_Nm = force_N * p[P_LEVER_M_PER_RAD]
+    efficiency = p[P_EFFICIENCY]
+    loss_share = 1.0 / efficiency - 1.0 if force_N * omega_rad_s >= 0.0 else 1.0 - efficiency
+    return torque_Nm + abs(torque_Nm) * loss_share * math.tanh(omega_rad_s / p[P_LOSS_SPEED_RAD_S])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def servo_torque_accel_Nm_s2(torque_Nm: float, rate_Nm_s: float, command_Nm: float, p: np.ndarray) -> float:
+    """Second derivative (Nm/s^2) of the air-gap torque: second-order lag to the saturated command."""
+    limit_Nm = p[P_TORQUE_LIMIT_NM]
+    target_Nm = command_Nm
+    if target_Nm > limit_Nm:
+        target_Nm = limit_Nm
+    elif target_Nm < -limit_Nm:
+        target_Nm = -limit_Nm
+    omega_n = p[P_SERVO_OMEGA_RAD_S]
+    return omega_n * omega_n * (target_Nm - torque_Nm) - 2.0 * p[P_SERVO_ZETA] * omega_n * rate_Nm_s
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def carriage_friction_N(v_m_s: float, p: np.ndarray) -> float:
+    """Guide friction force on the carriage along +x (N)."""
+    return friction_force_N(
+        v_m_s, p[P_COULOMB_N], p[P_BREAKAWAY_N], p[P_BREAKAWAY_VELOCITY_M_S], p[P_GUIDE_VISCOUS_NS_PER_M]
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def mesh_forces_N(y: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Master and slave mesh forces on the carriage along +x (N); the slave's is 0 in a single drive."""
+    master_N, _ = branch_force_N(y[Y_THETA_M], y[Y_OMEGA_M], y[Y_X], y[Y_V], 0.0, p)
+    if p[P_DUAL] == 0.0:
+        return master_N, 0.0
+    slave_N, _ = branch_force_N(y[Y_THETA_S], y[Y_OMEGA_S], y[Y_X], y[Y_V], p[P_SLAVE_OFFSET_M], p)
+    return master_N, slave_N
+
+
+@njit(cache=True, error_model="numpy")
+def derivatives(
+    y: np.ndarray, master_cmd_Nm: float, slave_cmd_Nm: float, cutting_force_N: float, p: np.ndarray, dydt: np.ndarray
+) -> None:
+    """Write ``dy/dt`` of the 10-state model into ``dydt`` for held inputs (torque commands in Nm, force in N)."""
+    inertia = p[P_MOTOR_INERTIA_KGM2]
+    viscous = p[P_MOTOR_VISCOUS_NMS]
+    x_m = y[Y_X]
+    v_m_s = y[Y_V]
+
+    master_N, master_gain = branch_force_N(y[Y_THETA_M], y[Y_OMEGA_M], x_m, v_m_s, 0.0, p)
+    load_Nm = motor_load_torque_Nm(master_N, y[Y_OMEGA_M], p)
+    dydt[Y_THETA_M] = y[Y_OMEGA_M]
+    dydt[Y_OMEGA_M] = (y[Y_TAU_M] - viscous * y[Y_OMEGA_M] - load_Nm) / inertia
+    dydt[Y_TAU_M] = y[Y_DTAU_M]
+    dydt[Y_DTAU_M] = servo_torque_accel_Nm_s2(y[Y_TAU_M], y[Y_DTAU_M], master_cmd_Nm, p)
+    carriage_N = master_N * master_gain + carriage_friction_N(v_m_s, p) + cutting_force_N
+
+    if p[P_DUAL] != 0.0:
+        slave_N, slave_gain = branch_force_N(y[Y_THETA_S], y[Y_OMEGA_S], x_m, v_m_s, p[P_SLAVE_OFFSET_M], p)
+        load_Nm = motor_load_torque_Nm(slave_N, y[Y_OMEGA_S], p)
+        dydt[Y_THETA_S] = y[Y_OMEGA_S]
+        dydt[Y_OMEGA_S] = (y[Y_TAU_S] - viscous * y[Y_OMEGA_S] - load_Nm) / inertia
+        dydt[Y_TAU_S] = y[Y_DTAU_S]
+        dydt[Y_DTAU_S] = servo_torque_accel_Nm_s2(y[Y_TAU_S], y[Y_DTAU_S], slave_cmd_Nm, p)
+        carriage_N += slave_N * slave_gain
+    else:
+        dydt[Y_THETA_S] = 0.0
+        dydt[Y_OMEGA_S] = 0.0
+        dydt[Y_TAU_S] = 0.0
+        dydt[Y_DTAU_S] = 0.0
+
+    dydt[Y_X] = v_m_s
+    dydt[Y_V] = carriage_N / p[P_CARRIAGE_MASS_KG]
+
+
+@njit(cache=True, error_model="numpy")
+def first_invalid_state(y: np.ndarray, p: np.ndarray) -> int:
+    """Index of the first state that is not finite or whose position leaves the state limit; -1 if none.
+
+    Positions are the carriage position and the motor angles at the pitch line ``(r/i) theta``.
+    """
+    for index in range(y.shape[0]):
+        if not math.isfinite(y[index]):
+            return index
+    limit_m = p[P_STATE_LIMIT_M]
+    lever = p[P_LEVER_M_PER_RAD]
+    if abs(y[Y_X]) >= limit_m:
+        return Y_X
+    if abs(lever * y[Y_THETA_M]) >= limit_m:
+        return Y_THETA_M
+    if abs(lever * y[Y_THETA_S]) >= limit_m:
+        return Y_THETA_S
+    return -1
+
+
+RK4_STAGE_STEP = (0.5, 0.5, 1.0, 0.0)  # stage s + 1 starts at y + RK4_STAGE_STEP[s] dt k_s
+RK4_WEIGHT = (1.0, 2.0, 2.0, 1.0)  # y_next = y + dt / 6 sum_s RK4_WEIGHT[s] k_s
+WORK_SHAPE = (3, N_STATES)  # rows: stage state, stage rate, weighted rate sum
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_advance(
+    y: np.ndarray,
+    master_cmd_Nm: float,
+    slave_cmd_Nm: float,
+    cutting_force_N: float,
+    p: np.ndarray,
+    period_s: float,
+    substeps: int,
+    work: np.ndarray,
+) -> int:
+    """Integrate ``y`` in place over one control period with inputs held, by ``substeps`` classic RK4 steps.
+
+    ``work`` is a preallocated :data:`WORK_SHAPE` array. The four stages run in one loop around a
+    single call of :func:`derivatives`. Returns :func:`first_invalid_state` of the result.
+    """
+    dt_s = period_s / substeps
+    n = y.shape[0]
+    stage = work[0]
+    rate = work[1]
+    total = work[2]
+    for _ in range(substeps):
+        for i in range(n):
+            stage[i] = y[i]
+            total[i] = 0.0
+        for s in range(4):
+            derivatives(stage, master_cmd_Nm, slave_cmd_Nm, cutting_force_N, p, rate)
+            step_s = RK4_STAGE_STEP[s] * dt_s
+            weight = RK4_WEIGHT[s]
+            for i in range(n):
+                total[i] += weight * rate[i]
+                stage[i] = y[i] + step_s * rate[i]
+        for i in range(n):
+            y[i] += dt_s / 6.0 * total[i]
+    return first_invalid_state(y, p)

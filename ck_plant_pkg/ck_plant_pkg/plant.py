@@ -1,0 +1,196 @@
+"""The drive plant: state, equilibrium reset, one control period of integration, published outputs.
+
+:class:`DrivePlant` wraps the compiled kernels of :mod:`ck_plant_pkg.dynamics`. The state is
+at ``t_k = k * control.period_s``; :meth:`DrivePlant.advance` integrates ``[t_k, t_{k+1}]``
+with the torque commands and the cutting force of step ``k`` held, and checks the result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ck_contract.errors import SimulationDiverged
+from ck_contract.timebase import time_s
+from ck_plant_pkg import dynamics as dyn
+from ck_plant_pkg.dynamics import STATE_NAMES
+from ck_plant_pkg.error_sources import elastic_error_m, quantise_m, thermal_error_m
+
+__all__ = ["STATE_NAMES", "DrivePlant", "PlantOutputs"]
+
+
+@dataclass(frozen=True, slots=True)
+class PlantOutputs:
+    """Everything the plant publishes at step ``k`` (SI; forces on the carriage along +x)."""
+
+    t_s: float
+    master_angle_rad: float
+    master_speed_rad_s: float
+    master_torque_Nm: float
+    slave_angle_rad: float
+    slave_speed_rad_s: float
+    slave_torque_Nm: float
+    carriage_position_m: float
+    carriage_velocity_m_s: float
+    scale_position_m: float
+    master_mesh_force_N: float
+    slave_mesh_force_N: float
+    friction_force_N: float
+    thermal_error_m: float
+    geometric_error_m: float
+    elastic_error_m: float
+    scale_quantisation_m: float
+
+
+class DrivePlant:
+    """Dual-motor (or single-motor baseline) rack-and-pinion feed drive.
+
+    Parameters
+    ----------
+    params : validated flat parameter set (``ck_contract.params.load``).
+
+    Attributes
+    ----------
+    state : the 10 states (:data:`STATE_NAMES`), at step :attr:`step`.
+    step : index ``k`` of the step the state belongs to.
+    """
+
+    def __init__(self, params: Mapping[str, float | int | str | bool]) -> None:
+        self._p = dyn.parameter_array(params)
+        self._period_s = float(params["control.period_s"])
+        self._substeps = int(params["plant.substeps"])
+        self._dual = params["control.drive"] == "dual"
+        self._thermal = (
+            float(params["thermal.expansion_per_K"]),
+            float(params["thermal.reference_position_m"]),
+            float(params["thermal.temperature_rise_K"]),
+            float(params["thermal.rise_time_s"]),
+        )
+        self._structure_N_per_m = float(params["carriage.structure_stiffness_N_per_m"])
+        self._resolution_m = float(params["scale.resolution_m"])
+        self._work = np.zeros(dyn.WORK_SHAPE)
+        self.state = np.zeros(dyn.N_STATES)
+        self.step = 0
+        self._cutting_force_N = 0.0
+        self.reset()
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """A copy of the flat kernel parameter array (layout ``dynamics.P_*``)."""
+        return self._p.copy()
+
+    def reset(self, x0_m: float = 0.0, master_preload_N: float = 0.0) -> None:
+        """Static equilibrium at carriage position ``x0_m`` (m), step 0, no cutting force.
+
+        The master branch pushes the carriage with ``+master_preload_N`` and the slave branch with
+        ``-master_preload_N (1 + e'_m) / (1 + e'_s)`` (the pitch-error transmissions, equal to 1
+        without pitch error), so the carriage forces balance exactly; each contact is closed beyond
+        half the gap by ``F / k_b``. The air-gap torques are the matching holding torques
+        ``F (r/i)`` (no meshing loss at standstill, :func:`dynamics.motor_load_torque_Nm`), so
+        constant commands equal to them keep the plant at rest.
+        """
+        x0_m = float(x0_m)
+        master_preload_N = float(master_preload_N)
+        if not master_preload_N >= 0.0:
+            raise ValueError(f"master_preload_N = {master_preload_N!r}; allowed: >= 0 N")
+        if not self._dual and master_preload_N != 0.0:
+            raise ValueError(
+                f"master_preload_N = {master_preload_N!r} with control.drive = 'single'; allowed: 0 "
+                "(a single drive has no slave to preload against)"
+            )
+        p = self._p
+        y = self.state
+        y[:] = 0.0
+        y[dyn.Y_X] = x0_m
+        y[dyn.Y_THETA_M], y[dyn.Y_TAU_M] = self._holding(x0_m, 0.0, master_preload_N, 1.0)
+        if self._dual:
+            _, master_gain = dyn.rack_offset_m(x0_m, 0.0, p)
+            _, slave_gain = dyn.rack_offset_m(x0_m, p[dyn.P_SLAVE_OFFSET_M], p)
+            slave_N = -master_preload_N * master_gain / slave_gain
+            y[dyn.Y_THETA_S], y[dyn.Y_TAU_S] = self._holding(x0_m, p[dyn.P_SLAVE_OFFSET_M], slave_N, -1.0)
+        self.step = 0
+        self._cutting_force_N = 0.0
+
+    def _holding(self, x_m: float, offset_m: float, force_N: float, side: float) -> tuple[float, float]:
+        """Motor angle (rad) giving the branch force ``force_N`` at rest, and its holding torque (Nm).
+
+        ``side`` (+1 or -1) is the flank in contact: the deflection is ``side b/2 + F / k_b``.
+        """
+        p = self._p
+        error_m, _ = dyn.rack_offset_m(x_m, offset_m, p)
+        stiffness = dyn.branch_stiffness_N_per_m(x_m, offset_m, p)
+        deflection_m = side * p[dyn.P_HALF_GAP_M] + force_N / stiffness
+        angle_rad = (x_m + error_m + deflection_m) / p[dyn.P_LEVER_M_PER_RAD]
+        return angle_rad, dyn.motor_load_torque_Nm(force_N, 0.0, p)
+
+    def _check_step(self, k: int) -> None:
+        if k != self.step:
+            raise ValueError(f"step k = {k!r} but the plant state is at step {self.step}; allowed: k = {self.step}")
+
+    def advance(self, master_torque_cmd_Nm: float, slave_torque_cmd_Nm: float, cutting_force_N: float, k: int) -> None:
+        """Integrate ``[t_k, t_{k+1}]`` with the torque commands (Nm) and cutting force (N) held.
+
+        The slave command is ignored by a single drive. Raises :class:`SimulationDiverged`
+        when a state becomes NaN/Inf or a position leaves ``protection.state_limit_m``.
+        """
+        self._check_step(k)
+        bad = dyn.rk4_advance(
+            self.state, float(master_torque_cmd_Nm), float(slave_torque_cmd_Nm), float(cutting_force_N),
+            self._p, self._period_s, self._substeps, self._work,
+        )
+        self.step = k + 1
+        self._cutting_force_N = float(cutting_force_N)
+        if bad >= 0:
+            raise SimulationDiverged(
+                f"plant state {STATE_NAMES[bad]!r} = {self.state[bad]!r} after step k = {k} "
+                f"(t = {time_s(k + 1, self._period_s):.6g} s): not finite or beyond protection.state_limit_m "
+                f"= {self._p[dyn.P_STATE_LIMIT_M]:g} m; inputs were master {master_torque_cmd_Nm!r} Nm, "
+                f"slave {slave_torque_cmd_Nm!r} Nm, cutting force {cutting_force_N!r} N"
+            )
+
+    def outputs(self, k: int) -> PlantOutputs:
+        """Outputs at step ``k`` (the current state), with the elastic error of the last cutting force."""
+        self._check_step(k)
+        y = self.state
+        p = self._p
+        t_s = time_s(k, self._period_s)
+        x_m = float(y[dyn.Y_X])
+        master_N, slave_N = dyn.mesh_forces_N(y, p)
+        thermal_m = thermal_error_m(x_m, t_s, *self._thermal)
+        elastic_m = elastic_error_m(self._cutting_force_N, self._structure_N_per_m)
+        unquantised_m = x_m - thermal_m + elastic_m
+        scale_m = quantise_m(unquantised_m, self._resolution_m)
+        return PlantOutputs(
+            t_s=t_s,
+            master_angle_rad=float(y[dyn.Y_THETA_M]),
+            master_speed_rad_s=float(y[dyn.Y_OMEGA_M]),
+            master_torque_Nm=float(y[dyn.Y_TAU_M]),
+            slave_angle_rad=float(y[dyn.Y_THETA_S]),
+            slave_speed_rad_s=float(y[dyn.Y_OMEGA_S]),
+            slave_torque_Nm=float(y[dyn.Y_TAU_S]),
+            carriage_position_m=x_m,
+            carriage_velocity_m_s=float(y[dyn.Y_V]),
+            scale_position_m=scale_m,
+            master_mesh_force_N=master_N,
+            slave_mesh_force_N=slave_N,
+            friction_force_N=dyn.carriage_friction_N(float(y[dyn.Y_V]), p),
+            thermal_error_m=thermal_m,
+            geometric_error_m=dyn.rack_offset_m(x_m, 0.0, p)[0],
+            elastic_error_m=elastic_m,
+            scale_quantisation_m=scale_m - unquantised_m,
+        )
+
+    def energy_J(self) -> dict[str, float]:
+        """Mechanical energy (J): ``kinetic`` (motors + carriage), ``spring`` (branch contacts), ``total``."""
+        y = self.state
+        p = self._p
+        inertia = p[dyn.P_MOTOR_INERTIA_KGM2]
+        kinetic = 0.5 * (
+            inertia * (y[dyn.Y_OMEGA_M] ** 2 + y[dyn.Y_OMEGA_S] ** 2) + p[dyn.P_CARRIAGE_MASS_KG] * y[dyn.Y_V] ** 2
+        )
+        spring = dyn.branch_spring_energy_J(y[dyn.Y_THETA_M], y[dyn.Y_X], 0.0, p)
+        if self._dual:
+            spring += dyn.branch_spring_energy_J(y[dyn.Y_THETA_S], y[dyn.Y_X], p[dyn.P_SLAVE_OFFSET_M], p)
+        return {"kinetic": float(kinetic), "spring": float(spring), "total": float(kinetic + spring)}

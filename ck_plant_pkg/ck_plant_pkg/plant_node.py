@@ -1,0 +1,64 @@
+"""Plant integrator node: publishes the drive's state at t_k, integrates once step k's inputs are in."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from std_msgs.msg import String
+
+from ck_contract import messages, records, wiring
+from ck_contract.derived import initial_preload_N
+from ck_contract import topics as t
+from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, spin_standalone
+from ck_contract.scenarios import initial_position_m
+from ck_plant_pkg.plant import DrivePlant
+
+
+class PlantNode(LockstepNode):
+    """Owns the clock: step 0 is published once every other node (and the recorder) is ready."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(t.PLANT_NODE, **node_kwargs)
+        self.plant = DrivePlant(self.params)
+        self.plant.reset(initial_position_m(self.scenario), initial_preload_N(self.params))
+        self._ready: set[str] = set()
+        self._started = False
+        self.create_subscription(String, READY_TOPIC, lambda m: self._ready.add(m.data), messages.READY_QOS)
+
+    def on_idle(self) -> None:
+        """Start the run (publish step 0) when the start barrier is passed."""
+        expected = set(wiring.MODEL_NODES) - {t.PLANT_NODE} | {t.RECORDER_NODE}
+        if not self._started and self._announced and expected <= self._ready:
+            self._started = True
+            self.publish_outputs(0)
+
+    def publish_outputs(self, k: int) -> None:
+        """Publish the plant's outputs at t_k: clock, state, mesh forces, error sources."""
+        out = self.plant.outputs(k)
+        self.publish_clock(k)
+        self.publish_joints(t.PLANT_STATE, k, records.plant_state(out))
+        self.publish_wrench(t.MASTER_MESH_FORCE, k, records.master_mesh(out))
+        self.publish_wrench(t.SLAVE_MESH_FORCE, k, records.slave_mesh(out))
+        self.publish_joints(t.ERROR_SOURCES_TOPIC, k, records.error_sources(out))
+
+    def compute(self, k: int, inputs: dict[str, Any]) -> None:
+        """Integrate [t_k, t_k+1] with step k's torque commands and cutting force, publish t_k+1."""
+        self.plant.advance(
+            inputs[t.MASTER_TORQUE].effort[0],
+            inputs[t.SLAVE_TORQUE].effort[0],
+            inputs[t.CUTTING_FORCE].wrench.force.x,
+            k,
+        )
+        if k + 1 < self.n_steps:
+            self.publish_outputs(k + 1)
+
+    def check_timeout(self) -> None:
+        """Before the start the plant waits for the barrier, not for inputs."""
+        if self._started:
+            super().check_timeout()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of the ``plant_node`` executable."""
+    raise SystemExit(spin_standalone(PlantNode, args))
+

@@ -1,0 +1,439 @@
+"""Replay analysis of one run's bag: the metric groups its scenario asks for, a summary, plots.
+
+:func:`analyze_bag` reads the bag, takes the signals (:mod:`ck_analysis.signals`) and computes
+the groups named in the scenario's ``analysis`` entry with :mod:`ck_analysis.metrics` and
+:mod:`ck_analysis.iso230_2`; the definitions are in docs/metrics.md. A truncated bag is
+analysed up to its last complete step; a group or metric that the recording cannot support
+is left out and the reason goes into ``notes``. Only :class:`CkDriveError` subclasses escape.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ck_analysis import iso230_2
+from ck_analysis import metrics as m
+from ck_analysis.bag import BagData, read_bag
+from ck_analysis.signals import RunSignals, extract_signals, run_info, run_params, scenario_analysis
+from ck_contract.derived import derive
+from ck_contract.errors import CkDriveError, ScenarioError
+from ck_contract.params import Params
+from ck_plant_pkg.lumped import static_stiffness_N_per_m
+
+GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2")
+DEFAULT_GROUPS = ("tracking", "preload")
+REVERSAL_WINDOW_S = 0.1
+"""Window after (error) and either side of (lost motion) each reversal, s."""
+SETTLING_BAND_FRACTION = 0.02
+"""Settling band: ±2 % of the measured step amplitude."""
+STEADY_STATE_TAIL_FRACTION = 0.1
+"""Steady state: the last 10 % of the step window."""
+RECOVERY_BAND_FLOOR_M = 1e-6
+"""Smallest half-width of the recovery band (m): keeps a noise-free run's recovery defined."""
+PRELOAD_ENGAGED_FRACTION = 0.9
+"""The preload counts as established once the measured preload reaches 90 % of the command."""
+ACCURACY_BAND_M = 15e-6
+"""Full-stroke positioning accuracy of the specification (±0.015 mm), drawn in the error plot."""
+THD_HARMONICS = 10
+"""Harmonics 2 … 10 of the reference frequency enter the THD."""
+
+
+class _UnsupportedError(Exception):
+    """A group or metric the recording cannot support; its message goes into ``notes``."""
+
+
+Spec = Mapping[str, Any]
+
+
+def _finite_number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(f"scenario analysis field {where!r} = {value!r}; allowed: a finite number")
+    return float(value)
+
+
+def _number(spec: Spec, group: str, field: str) -> float:
+    return _finite_number(spec.get(field), f"{group}.{field}")
+
+
+def _section(analysis: Spec, name: str) -> Spec | None:
+    section = analysis.get(name)
+    if section is not None and not isinstance(section, Mapping):
+        raise ScenarioError(f"scenario analysis field {name!r} = {section!r}; allowed: an object")
+    return section
+
+
+def _groups(analysis: Spec) -> tuple[str, ...]:
+    groups = analysis.get("groups", DEFAULT_GROUPS)
+    if isinstance(groups, str) or not isinstance(groups, (list, tuple)) or any(g not in GROUPS for g in groups):
+        raise ScenarioError(f"scenario analysis 'groups' = {groups!r}; allowed: a list of {', '.join(GROUPS)}")
+    return tuple(dict.fromkeys(groups))
+
+
+class _Run:
+    """One run's signals, parameters and analysis spec, the errors every group uses, and what the
+    groups report besides their metrics: ``notes`` and ``tables`` (per-target ISO 230-2 rows)."""
+
+    def __init__(self, signals: RunSignals, params: Params, analysis: Spec, notes: list[str]) -> None:
+        self.s = signals
+        self.params = params
+        self.analysis = analysis
+        self.notes = notes
+        self.tables: dict[str, list[dict[str, float]]] = {}
+        self.t = signals.time_s
+        self.tool_m = m.tool_position_m(signals.carriage_m, signals.elastic_m)
+        self.error_m = m.positioning_error_m(self.tool_m, signals.reference_m)
+        self.servo_error_m = m.positioning_error_m(signals.scale_m, signals.reference_m)
+
+    def required(self, signal: np.ndarray | None, what: str) -> np.ndarray:
+        if signal is None:
+            raise _UnsupportedError(f"the bag has no {what} topic")
+        return signal
+
+    def window(self, start_s: float, end_s: float, what: str) -> np.ndarray:
+        """Mask of ``[start_s, end_s)``; a window the recording does not reach is skipped."""
+        mask = m.window_mask(self.t, start_s, end_s)
+        if not mask.any():
+            raise _UnsupportedError(f"{what} [{start_s:g}, {end_s:g}) s holds no recorded step")
+        return mask
+
+    @property
+    def end_s(self) -> float:
+        """Time just after the last recorded step (s)."""
+        return float(self.t[-1]) + float(self.params["control.period_s"])
+
+    def optional(self, group: str, compute: Callable[[], dict[str, float]]) -> dict[str, float]:
+        """``compute()``, or nothing (with a note) when the recording cannot support it."""
+        try:
+            return compute()
+        except _UnsupportedError as exc:
+            self.notes.append(f"{group}: {exc}")
+            return {}
+
+
+def _tracking(run: _Run) -> dict[str, float]:
+    out = {
+        "max_abs_error_um": m.max_abs_error_um(run.error_m),
+        "rms_error_um": m.rms_error_um(run.error_m),
+        "servo_max_abs_error_um": m.max_abs_error_um(run.servo_error_m),
+        "servo_rms_error_um": m.rms_error_um(run.servo_error_m),
+    }
+    if run.s.master_mesh_force_N is not None:
+        slave = run.s.slave_mesh_force_N if run.s.slave_mesh_force_N is not None else 0.0
+        out["peak_force_kN"] = m.peak_force_kN(run.s.master_mesh_force_N + slave)
+    step, sine = _section(run.analysis, "step"), _section(run.analysis, "sine")
+    if step is not None:
+        out.update(run.optional("tracking", lambda: _step_metrics(run, step, sine)))
+    if sine is not None:
+        out.update(run.optional("tracking", lambda: _sine_metrics(run, sine)))
+    return out
+
+
+def _step_metrics(run: _Run, step: Spec, sine: Spec | None) -> dict[str, float]:
+    at_s = _number(step, "step", "time_s")
+    end_s = run.end_s
+    if sine is not None and _number(sine, "sine", "start_s") > at_s:
+        end_s = min(end_s, _number(sine, "sine", "start_s"))
+    mask = run.window(at_s, end_s, "the step window")
+    first = int(np.argmax(mask))
+    y = run.tool_m[mask]
+    initial = float(run.tool_m[first - 1] if first > 0 else run.tool_m[0])
+    final = float(np.mean(m.tail(y, STEADY_STATE_TAIL_FRACTION)))
+    band = SETTLING_BAND_FRACTION * abs(final - initial)
+    return {
+        "steady_state_error_um": m.steady_state_error_um(run.error_m[mask], STEADY_STATE_TAIL_FRACTION),
+        "overshoot_pct": m.overshoot_pct(y, initial, final),
+        "settling_time_ms": m.time_to_band_s(run.t[mask], y, final, band, at_s) * m.MS_PER_S,
+    }
+
+
+def _sine_metrics(run: _Run, sine: Spec) -> dict[str, float]:
+    freq = _number(sine, "sine", "freq_Hz")
+    mask = run.window(_number(sine, "sine", "start_s"), run.end_s, "the sine window")
+    fit = m.harmonic_fit(run.t[mask], run.error_m[mask], freq, THD_HARMONICS)
+    return {"thd_pct": fit.thd_pct, "thd_n_pct": fit.thd_n_pct}
+
+
+def _reversal(run: _Run) -> dict[str, float]:
+    reversals = m.reversal_indices(run.t, run.s.reference_velocity_m_s, REVERSAL_WINDOW_S)
+    if reversals.size == 0:
+        raise _UnsupportedError(f"the reference has no reversal with {REVERSAL_WINDOW_S:g} s of recording after it")
+    errors_um = m.reversal_errors_um(run.t, run.error_m, reversals, REVERSAL_WINDOW_S)
+    d = derive(run.params)
+    deflection = m.pitch_line_deflection_m(
+        run.s.master_angle_rad, run.s.carriage_m, d.pitch_radius_m, float(run.params["reducer.ratio"])
+    )
+    lost = m.lost_motion_m(run.t, deflection, reversals, REVERSAL_WINDOW_S)
+    return {
+        "reversals": float(reversals.size),
+        "max_error_um": float(errors_um.max()),
+        "mean_error_um": float(errors_um.mean()),
+        "three_sigma_um": m.three_sigma_um(errors_um),
+        "lost_motion_max_um": float(lost.max() * m.UM_PER_M),
+        "clearance_elimination_pct": m.clearance_elimination_pct(lost, d.total_backlash_m),
+    }
+
+
+def _disturbance(run: _Run) -> dict[str, float]:
+    spec = _section(run.analysis, "disturbance")
+    if spec is None:
+        raise _UnsupportedError("the scenario gives no 'disturbance' window")
+    start, end = _number(spec, "disturbance", "start_s"), _number(spec, "disturbance", "end_s")
+    if end <= start:
+        raise ScenarioError(f"scenario analysis 'disturbance' window [{start}, {end}) s is empty")
+    during = run.window(start, end, "the disturbance window")
+    if end > run.end_s:
+        run.notes.append(f"disturbance: the window is cut at {run.end_s:g} s by the end of the recording")
+    before = m.window_mask(run.t, start - (end - start), start)
+    e, e_before = run.error_m[during], run.error_m[before]
+    centre = float(np.mean(e_before)) if e_before.size else math.nan
+    band = max(3.0 * m.std_um(e_before) / m.UM_PER_M, RECOVERY_BAND_FLOOR_M) if e_before.size else math.nan
+    after = m.window_mask(run.t, end, end + (end - start))
+    out = {
+        "max_error_um": m.max_abs_error_um(e),
+        "std_error_um": m.std_um(e),
+        "std_error_before_um": m.std_um(e_before),
+        "recovery_time_s": m.time_to_band_s(run.t[during], e, centre, band, start),
+        "recovery_after_removal_s": m.time_to_band_s(run.t[after], run.error_m[after], centre, band, end),
+    }
+    force = run.required(run.s.cutting_force_N, "cutting-force")
+    k_static = static_stiffness_N_per_m(run.params)
+    out["rejection_ratio"] = m.rejection_ratio(force[during], e - centre, k_static)
+    dob = run.required(run.s.dob_estimate_N, "DOB-estimate")
+    offset = float(np.mean(dob[before] - force[before])) if before.any() else math.nan
+    out["observer_residual_pct"] = m.observer_residual_pct(force[during], dob[during], offset)
+    return out
+
+
+def _preload(run: _Run) -> dict[str, float]:
+    if run.params["control.drive"] != "dual":
+        raise _UnsupportedError("a single-motor drive has no preload")
+    measured = m.measured_preload_N(run.required(run.s.slave_mesh_force_N, "slave mesh-force"))
+    command = run.required(run.s.preload_command_N, "preload-command")
+    first = m.preload_engaged_index(measured, command, PRELOAD_ENGAGED_FRACTION)
+    out: dict[str, float] = {}
+    if first is None:
+        run.notes.append(
+            f"preload: the measured preload never reached {100 * PRELOAD_ENGAGED_FRACTION:g} % of the command; "
+            "whole run reported"
+        )
+        first = 0
+    else:
+        out["engaged_s"] = float(run.t[first])
+    out["min_kN"], out["mean_kN"], out["max_kN"] = m.range_kN(measured[first:])
+    out["command_min_kN"], _, out["command_max_kN"] = m.range_kN(command[first:])
+    return out
+
+
+def _iso230_2(run: _Run) -> dict[str, float]:
+    spec = _section(run.analysis, "iso230_2")
+    if spec is None:
+        raise _UnsupportedError("the scenario gives no 'iso230_2' targets and measurements")
+    targets, measurements = spec.get("targets_m"), spec.get("measurements")
+    if not isinstance(targets, list) or not isinstance(measurements, list) or not all(
+        isinstance(x, Mapping) for x in measurements
+    ):
+        raise ScenarioError("scenario analysis 'iso230_2' needs lists 'targets_m' and 'measurements' (objects)")
+    targets_m = [_finite_number(p, "iso230_2.targets_m") for p in targets]
+    measured = []
+    for spec_k in measurements:
+        start = _number(spec_k, "iso230_2.measurements", "start_s")
+        end = _number(spec_k, "iso230_2.measurements", "end_s")
+        mask = m.window_mask(run.t, start, end)
+        measured.append(float(np.mean(run.tool_m[mask])) if end <= run.end_s and mask.any() else math.nan)
+    up, down, kept = iso230_2.deviation_arrays(targets_m, measurements, measured)
+    if len(kept) < 2:
+        raise _UnsupportedError(f"only {len(kept)} run(s) have every measurement window in the recording; 2 are needed")
+    all_runs = {x.get("run") for x in measurements}
+    if len(kept) < len(all_runs):
+        run.notes.append(f"iso230_2: {len(kept)} of {len(all_runs)} runs are complete in the recording and evaluated")
+    res = iso230_2.evaluate(targets_m, up, down)
+    run.tables["iso230_2_targets"] = res.table_rows()
+    return {
+        "accuracy_A_um": res.accuracy_A_m * m.UM_PER_M,
+        "repeatability_R_um": res.repeatability_R_m * m.UM_PER_M,
+        "repeatability_up_um": res.repeatability_up_m * m.UM_PER_M,
+        "repeatability_down_um": res.repeatability_down_m * m.UM_PER_M,
+        "reversal_B_um": res.reversal_B_m * m.UM_PER_M,
+        "mean_reversal_um": res.mean_reversal_m * m.UM_PER_M,
+        "systematic_E_um": res.systematic_E_m * m.UM_PER_M,
+        "mean_range_M_um": res.mean_range_M_m * m.UM_PER_M,
+        "runs": float(res.runs),
+        "targets": float(len(targets_m)),
+    }
+
+
+_COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
+    "tracking": _tracking,
+    "reversal": _reversal,
+    "disturbance": _disturbance,
+    "preload": _preload,
+    "iso230_2": _iso230_2,
+}
+
+
+def _finite(group: str, values: dict[str, float], notes: list[str]) -> dict[str, float]:
+    undefined = sorted(k for k, v in values.items() if not math.isfinite(v))
+    if undefined:
+        notes.append(f"{group}: undefined for this recording, left out: {', '.join(undefined)}")
+    return {k: float(v) for k, v in values.items() if math.isfinite(v)}
+
+
+def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
+    """Analyse a bag already read (see :func:`analyze_bag`)."""
+    info = run_info(bag)
+    params = run_params(bag)
+    analysis = scenario_analysis(bag)
+    status = bag.metadata.get("run_status", {})
+    result: dict[str, Any] = {
+        "bag": path,
+        "truncated": bool(bag.truncated),
+        "problem": bag.problem,
+        **info,
+        "drive": info["drive"] or str(params["control.drive"]),
+        "complete": status.get("complete") == "true",
+        "steps": 0,
+    }
+    notes: list[str] = []
+    if "groups" not in analysis:
+        notes.append(f"the scenario names no analysis groups; computed: {', '.join(DEFAULT_GROUPS)}")
+    groups = _groups(analysis)
+    signals = extract_signals(bag, float(params["control.period_s"]))
+    result["steps"] = signals.steps
+    if signals.steps == 0:
+        notes.append("the recording holds no complete control step")
+        result["notes"] = notes
+        return result
+    if bag.truncated or not result["complete"]:
+        notes.append(f"the run is incomplete: analysed {signals.steps} steps up to {signals.time_s[-1]:g} s")
+    run = _Run(signals, params, analysis, notes)
+    for group in groups:
+        try:
+            result[group] = _finite(group, _COMPUTE[group](run), notes)
+        except _UnsupportedError as exc:
+            notes.append(f"{group}: not computed: {exc}")
+    result.update(run.tables)
+    result["notes"] = notes
+    return result
+
+
+def analyze_bag(path: str | Path) -> dict[str, Any]:
+    """Analyse the run recorded in the MCAP file ``path``; a JSON-serialisable dict.
+
+    Keys: ``bag``, ``truncated``, ``problem``, ``scenario``, ``drive``, ``executor``,
+    ``complete``, ``steps``, one dict of floats per computed group (``tracking``, ``reversal``,
+    ``disturbance``, ``preload``, ``iso230_2``), ``iso230_2_targets`` (per-target table, m)
+    with ISO 230-2, and ``notes`` (what was left out and why). Raises only
+    :class:`CkDriveError` subclasses (:class:`BagError`, :class:`ParameterError`,
+    :class:`ScenarioError`).
+    """
+    return analyze_data(read_bag(path), str(path))
+
+
+_UNITS = {"_um": "µm", "_ms": "ms", "_s": "s", "_pct": "%", "_kN": "kN"}
+
+
+def _unit(name: str) -> str:
+    return next((unit for suffix, unit in _UNITS.items() if name.endswith(suffix)), "")
+
+
+def format_summary(result: Mapping[str, Any]) -> str:
+    """A short table of every computed metric, the run's identity and the notes."""
+    lines = [
+        f"bag      {result.get('bag', '')}",
+        f"scenario {result.get('scenario', '')}   drive {result.get('drive', '')}   "
+        f"executor {result.get('executor', '')}   steps {result.get('steps', 0)}",
+    ]
+    if result.get("truncated"):
+        lines.append(f"TRUNCATED: {result.get('problem') or 'the bag ends early'}")
+    preload = result.get("preload")
+    if preload and "min_kN" in preload:
+        lines.append(
+            f"preload  {preload['min_kN']:.2f} .. {preload['max_kN']:.2f} kN measured"
+            + (f", {preload['command_min_kN']:.2f} .. {preload['command_max_kN']:.2f} kN commanded"
+               if "command_min_kN" in preload else "")
+        )
+    lines.append(f"{'group':<12} {'metric':<28} {'value':>12}  unit")
+    for group in GROUPS:
+        for name, value in result.get(group, {}).items():
+            lines.append(f"{group:<12} {name:<28} {value:>12.4g}  {_unit(name)}")
+    lines.extend(f"note: {note}" for note in result.get("notes", ()))
+    return "\n".join(lines)
+
+
+def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any], plots_dir: str | Path) -> list[Path]:
+    """Write PNG figures of the run into ``plots_dir``; returns their paths.
+
+    ``<bag>_position.png``: reference and tool position; ``<bag>_error.png``: positioning and
+    servo error with the ±15 µm band (disturbance window shaded); ``<bag>_forces.png``: mesh
+    forces, measured and commanded preload, cutting force and DOB estimate (kN).
+    """
+    from matplotlib.figure import Figure  # heavy; only plotting needs it
+
+    bag = read_bag(path_or_bagdata) if isinstance(path_or_bagdata, (str, Path)) else path_or_bagdata
+    s = extract_signals(bag, float(run_params(bag)["control.period_s"]))
+    if s.steps == 0:
+        raise CkDriveError("the recording holds no complete control step to plot")
+    stem = Path(str(result.get("bag") or "run")).stem
+    title = f"{result.get('scenario', '')} ({result.get('drive', '')} drive)"
+    out_dir = Path(plots_dir)
+    tool_m = m.tool_position_m(s.carriage_m, s.elastic_m)
+    figures: list[tuple[str, Figure]] = []
+
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(s.time_s, s.reference_m * 1e3, label="reference")
+    ax.plot(s.time_s, tool_m * 1e3, "--", label="tool position")
+    ax.set(xlabel="time (s)", ylabel="position (mm)", title=f"Position, {title}")
+    ax.legend()
+    figures.append(("position", fig))
+
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    ax = fig.add_subplot()
+    tracking = result.get("tracking", {})
+    ax.plot(s.time_s, m.positioning_error_m(tool_m, s.reference_m) * m.UM_PER_M,
+            label=f"tool error (max {tracking.get('max_abs_error_um', math.nan):.1f} µm, "
+                  f"RMS {tracking.get('rms_error_um', math.nan):.1f} µm)")
+    ax.plot(s.time_s, m.positioning_error_m(s.scale_m, s.reference_m) * m.UM_PER_M, lw=0.8, label="servo error (scale)")
+    band_um = ACCURACY_BAND_M * m.UM_PER_M
+    for level in (-band_um, band_um):
+        ax.axhline(level, color="k", ls=":", lw=1)
+    disturbance = _section(scenario_analysis(bag), "disturbance")
+    if disturbance is not None:
+        ax.axvspan(_number(disturbance, "disturbance", "start_s"), _number(disturbance, "disturbance", "end_s"),
+                   color="r", alpha=0.1, label="disturbance")
+    ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Positioning error, ±{band_um:g} µm band, {title}")
+    ax.legend()
+    figures.append(("error", fig))
+
+    fig = Figure(figsize=(9, 4), layout="constrained")
+    ax = fig.add_subplot()
+    forces = (
+        ("master mesh force", s.master_mesh_force_N),
+        ("slave mesh force", s.slave_mesh_force_N),
+        ("measured preload", None if s.slave_mesh_force_N is None else m.measured_preload_N(s.slave_mesh_force_N)),
+        ("commanded preload", s.preload_command_N),
+        ("cutting force", s.cutting_force_N),
+        ("DOB estimate", s.dob_estimate_N),
+    )
+    for label, force in forces:
+        if force is not None:
+            ax.plot(s.time_s, force * m.KN_PER_N, label=label)
+    ax.set(xlabel="time (s)", ylabel="force on the carriage, +x (kN)", title=f"Forces, {title}")
+    ax.legend()
+    figures.append(("forces", fig))
+
+    paths = []
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for name, figure in figures:
+            path = out_dir / f"{stem}_{name}.png"
+            figure.savefig(path, dpi=120)
+            paths.append(path)
+    except OSError as exc:
+        raise CkDriveError(f"cannot write plots into {str(out_dir)!r}: {exc}") from None
+    return paths

@@ -1,0 +1,77 @@
+"""Closed-loop linear models of the drive: the sampled plant wired to the control-law blocks.
+
+Discrete time at ``control.period_s``: the plant is sampled exactly with its torque commands held
+(ZOH), each law computes at ``t_k`` from the samples at ``t_k`` (no extra computation delay; the
+DOB estimate reaches the master one step late, as scheduled). Loop transfer functions are taken
+by breaking one feedback signal at one consumer with every other loop closed:
+
+- ``position``: scale position ``x`` into the master law (speed PI, slave force loop, DOB closed);
+- ``speed``: master motor speed ``w_m`` into the master law's speed PI, position loop open
+  (``Kp = 0``, the inner loop of the cascade on its own);
+- ``force``: slave mesh force ``F_s`` into the slave law (master loops and DOB closed);
+- ``dob``: the estimate ``d_hat`` into the master law (the observer's compensation loop);
+- ``sync``: slave motor speed ``w_s`` into the slave law's speed coupling;
+- ``baseline``: scale position ``x`` into the single-motor PID.
+
+``L = -y / u`` with ``u`` injected at the consumer and ``y`` the plant's signal, so the loop is
+stable with margins read on ``L`` as for a negative-feedback loop.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import control
+
+from ck_analysis.design.control_laws import baseline_law, disturbance_observer, master_law, slave_law
+from ck_analysis.design.plant_model import sampled_plant
+
+Params = Mapping[str, float | int | str | bool]
+
+LOOP_BREAKS: dict[str, tuple[str, str]] = {
+    "position": ("x", "master"),
+    "speed": ("w_m", "master"),
+    "force": ("F_s", "slave"),
+    "dob": ("d_hat", "master"),
+    "sync": ("w_s", "slave"),
+    "baseline": ("x", "baseline"),
+}
+
+
+def _rename_input(sys: control.StateSpace, old: str, new: str) -> control.StateSpace:
+    labels = [new if name == old else name for name in sys.input_labels]
+    return control.ss(sys.A, sys.B, sys.C, sys.D, sys.dt, inputs=labels, outputs=sys.output_labels, name=sys.name)
+
+
+def drive_blocks(p: Params, feed_sign: int = 0) -> list[control.StateSpace]:
+    """Plant and control-law blocks of the drive in ``control.drive`` mode (single: baseline PID)."""
+    plant = sampled_plant(p, feed_sign)
+    if p["control.drive"] == "single":
+        return [plant, baseline_law(p)]
+    return [plant, master_law(p), slave_law(p), disturbance_observer(p)]
+
+
+def closed_loop(p: Params, inputs: Sequence[str], outputs: Sequence[str], feed_sign: int = 0,
+                open_at: str | None = None) -> control.StateSpace:
+    """Interconnected drive from ``inputs`` to ``outputs``; ``open_at`` names a loop of
+    :data:`LOOP_BREAKS` to cut (its consumer then reads the external input ``<signal>_loop``)."""
+    blocks = drive_blocks(p, feed_sign)
+    if open_at is not None:
+        signal, consumer = LOOP_BREAKS[open_at]
+        blocks = [_rename_input(b, signal, f"{signal}_loop") if b.name == consumer else b for b in blocks]
+    return control.interconnect(blocks, inplist=list(inputs), outlist=list(outputs), name="drive",
+                                check_unused=False)
+
+
+def loop_transfer(p: Params, loop: str, feed_sign: int = 0) -> control.StateSpace:
+    """Loop transfer function ``L`` (SISO, discrete) of one of :data:`LOOP_BREAKS`."""
+    signal, _ = LOOP_BREAKS[loop]
+    if loop == "speed":
+        p = {**p, "master.position_gain_per_s": 0.0}
+    return -closed_loop(p, [f"{signal}_loop"], [signal], feed_sign, open_at=loop)
+
+
+def spectral_radius(p: Params, feed_sign: int = 0) -> float:
+    """Largest closed-loop pole magnitude |z| of the whole drive (< 1: every loop stable)."""
+    sys = closed_loop(p, ["f_dist"], ["x"], feed_sign)
+    return float(max(abs(sys.poles())))

@@ -1,0 +1,178 @@
+"""Named signals of a recorded run, taken from a :class:`ck_analysis.bag.BagData`.
+
+Topics are found by suffix: a bag's topic keys carry the run namespace
+(``/ck_<id>/plant/joint_states``), so the key that ends with ``/`` + the contract name (or
+equals it) is the topic. Joints are found by name in each message's ``names``. Every signal is
+put on the stamps that all present topics share, so a truncated bag yields the steps that are
+complete on every topic. Parameters and the scenario come from the bag's metadata records.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ck_contract import topics as t
+from ck_contract.errors import BagError, ScenarioError
+from ck_contract.params import Params, parse_params_text, validate
+from ck_contract.timebase import period_ns
+
+if TYPE_CHECKING:
+    from ck_analysis.bag import BagData
+
+@dataclass(frozen=True)
+class RunSignals:
+    """A run's signals on common stamps (SI units). Optional topics absent from the bag are ``None``."""
+
+    time_s: np.ndarray
+    reference_m: np.ndarray
+    reference_velocity_m_s: np.ndarray
+    reference_accel_m_s2: np.ndarray
+    carriage_m: np.ndarray
+    scale_m: np.ndarray
+    master_angle_rad: np.ndarray
+    slave_angle_rad: np.ndarray
+    thermal_m: np.ndarray
+    geometric_m: np.ndarray
+    elastic_m: np.ndarray
+    quantisation_m: np.ndarray
+    master_mesh_force_N: np.ndarray | None
+    slave_mesh_force_N: np.ndarray | None
+    cutting_force_N: np.ndarray | None
+    dob_estimate_N: np.ndarray | None
+    preload_command_N: np.ndarray | None
+
+    @property
+    def steps(self) -> int:
+        """Number of complete control steps."""
+        return int(self.time_s.size)
+
+
+def find_topic(topics: dict[str, Any], name: str) -> str | None:
+    """The bag key of contract topic ``name`` (exact, or ending with ``/name``); ``None`` if absent.
+
+    Raises :class:`BagError` when several namespaces hold the topic.
+    """
+    keys = [key for key in topics if key == name or key.endswith("/" + name)]
+    if len(keys) > 1:
+        raise BagError(f"bag holds topic {name!r} under several namespaces: {', '.join(sorted(keys))}")
+    return keys[0] if keys else None
+
+
+def _column(series: Any, field: str, joint: str, topic: str) -> np.ndarray:
+    names = tuple(series.names)
+    if joint not in names:
+        raise BagError(f"topic {topic!r} has no joint {joint!r}; joints: {', '.join(names) or 'none'}")
+    values = _rows_checked(getattr(series, field), series, topic, field)
+    if values.ndim != 2 or values.shape[1] != len(names):
+        raise BagError(f"topic {topic!r} carries no {field} for joint {joint!r}")
+    return values[:, names.index(joint)]
+
+
+def _rows_checked(values: Any, series: Any, topic: str, field: str) -> np.ndarray:
+    array = np.asarray(values, dtype=float)
+    if array.ndim == 0 or array.shape[0] != len(series.stamp_ns):
+        raise BagError(f"topic {topic!r}: {field} has {array.shape[:1]} rows for {len(series.stamp_ns)} stamps")
+    return array
+
+
+def _rows_of(series_stamps_ns: np.ndarray, stamps_ns: np.ndarray) -> np.ndarray:
+    """Row of each of ``stamps_ns`` (all present) in a series whose stamps may be out of order."""
+    order = np.argsort(series_stamps_ns, kind="stable")
+    return order[np.searchsorted(series_stamps_ns[order], stamps_ns)]
+
+
+_REQUIRED = (t.PLANT_STATE, t.ERROR_SOURCES_TOPIC, t.MASTER_REFERENCE)
+_OPTIONAL = (t.MASTER_MESH_FORCE, t.SLAVE_MESH_FORCE, t.CUTTING_FORCE, t.DOB_ESTIMATE, t.PRELOAD_COMMAND)
+
+
+def extract_signals(bag: BagData, period_s: float) -> RunSignals:
+    """All named signals of ``bag`` on the stamps every present topic shares.
+
+    Times are ``t_k = k * period_s`` with ``k = stamp_ns // period_ns`` (ck_contract.timebase),
+    bit for bit the times the run's components used.
+
+    Raises :class:`BagError` when a required topic (plant state, error sources, reference) or
+    joint is missing.
+    """
+    keys = {name: find_topic(bag.topics, name) for name in (*_REQUIRED, *_OPTIONAL)}
+    missing = [name for name in _REQUIRED if keys[name] is None]
+    if missing:
+        raise BagError(f"bag has no topic {missing[0]!r} (topics: {', '.join(sorted(bag.topics)) or 'none'})")
+    present = {name: bag.topics[key] for name, key in keys.items() if key is not None}
+    stamps = np.asarray(present[t.PLANT_STATE].stamp_ns, dtype=np.int64)
+    for series in present.values():
+        stamps = np.intersect1d(stamps, np.asarray(series.stamp_ns, dtype=np.int64))
+    rows = {name: _rows_of(np.asarray(series.stamp_ns, dtype=np.int64), stamps) for name, series in present.items()}
+
+    def joint(name: str, field: str, joint_name: str) -> np.ndarray:
+        return _column(present[name], field, joint_name, keys[name] or name)[rows[name]]
+
+    def force_x(name: str) -> np.ndarray | None:
+        if name not in present:
+            return None
+        force = _rows_checked(present[name].force, present[name], keys[name] or name, "force")
+        return force.reshape(force.shape[0], -1)[rows[name], 0]
+
+    return RunSignals(
+        time_s=(stamps // period_ns(period_s)) * period_s,
+        reference_m=joint(t.MASTER_REFERENCE, "position", t.CARRIAGE_REFERENCE),
+        reference_velocity_m_s=joint(t.MASTER_REFERENCE, "velocity", t.CARRIAGE_REFERENCE),
+        reference_accel_m_s2=joint(t.MASTER_REFERENCE, "effort", t.CARRIAGE_REFERENCE),
+        carriage_m=joint(t.PLANT_STATE, "position", t.CARRIAGE),
+        scale_m=joint(t.PLANT_STATE, "position", t.CARRIAGE_SCALE),
+        master_angle_rad=joint(t.PLANT_STATE, "position", t.MASTER_MOTOR),
+        slave_angle_rad=joint(t.PLANT_STATE, "position", t.SLAVE_MOTOR),
+        thermal_m=joint(t.ERROR_SOURCES_TOPIC, "position", "thermal"),
+        geometric_m=joint(t.ERROR_SOURCES_TOPIC, "position", "geometric"),
+        elastic_m=joint(t.ERROR_SOURCES_TOPIC, "position", "elastic"),
+        quantisation_m=joint(t.ERROR_SOURCES_TOPIC, "position", "scale_quantisation"),
+        master_mesh_force_N=force_x(t.MASTER_MESH_FORCE),
+        slave_mesh_force_N=force_x(t.SLAVE_MESH_FORCE),
+        cutting_force_N=force_x(t.CUTTING_FORCE),
+        dob_estimate_N=force_x(t.DOB_ESTIMATE),
+        preload_command_N=force_x(t.PRELOAD_COMMAND),
+    )
+
+
+def _record(bag: BagData, record: str, key: str) -> str:
+    try:
+        return str(bag.metadata[record][key])
+    except (KeyError, TypeError):
+        raise BagError(f"bag has no metadata record {record!r} with key {key!r}") from None
+
+
+def run_params(bag: BagData) -> Params:
+    """The run's validated parameters, from metadata ``ckdrive.params_yaml``."""
+    return validate(parse_params_text(_record(bag, "ckdrive", "params_yaml"), source="in the bag's metadata"))
+
+
+def run_info(bag: BagData) -> dict[str, str]:
+    """``scenario``, ``drive`` and ``executor`` of the run (empty string when not recorded)."""
+    ckdrive = bag.metadata.get("ckdrive", {})
+    scenario = bag.metadata.get("scenario", {})
+    return {
+        "scenario": str(scenario.get("name", ckdrive.get("scenario", ""))),
+        "drive": str(ckdrive.get("drive", "")),
+        "executor": str(ckdrive.get("executor", "")),
+    }
+
+
+def scenario_analysis(bag: BagData) -> dict[str, Any]:
+    """The ``analysis`` entry of the scenario recorded in metadata ``scenario.json``.
+
+    Raises :class:`ScenarioError` when the JSON is malformed or ``analysis`` is not an object;
+    a scenario without ``analysis`` gives ``{}``.
+    """
+    text = _record(bag, "scenario", "json")
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(f"the bag's scenario metadata is not valid JSON: {exc}") from None
+    analysis = doc.get("analysis", {}) if isinstance(doc, dict) else None
+    if not isinstance(analysis, dict):
+        raise ScenarioError(f"the bag's scenario 'analysis' = {analysis!r}; allowed: a JSON object")
+    return analysis

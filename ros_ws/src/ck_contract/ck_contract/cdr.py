@@ -1,0 +1,275 @@
+"""CDR encoders and decoders for the three message types of the drive graph.
+
+Pure Python (``struct``, no rclpy). The byte layout is the one rmw_fastrtps writes for ROS 2
+(plain CDR, XCDR version 1, little endian):
+
+* a 4-byte encapsulation header ``00 01 00 00`` (CDR, little endian, no options);
+* every primitive aligned to its size (8 at most), counted from the end of that header;
+* a string is a ``uint32`` length that includes the terminating NUL, the UTF-8 bytes and the NUL;
+* a sequence is a ``uint32`` element count followed by the elements; a ``float64`` sequence
+  pads to 8 before its first element and, when empty, writes no padding at all.
+
+Alignment padding is written as zero bytes and nothing follows the last field. The stream is
+the one ``rclpy.serialization.serialize_message`` produces; that function's buffer differs
+only in what the CDR stream leaves undefined: its padding bytes are not cleared and its length
+is rmw_fastrtps' serialized-size estimate, which can exceed the stream by a few bytes.
+
+Stamps are integer nanoseconds (``stamp_ns``), split into ``builtin_interfaces/Time``
+``sec`` (int32) and ``nanosec`` (uint32, ``0 <= nanosec < 1e9``) as ROS does.
+
+Messages:
+
+* ``sensor_msgs/msg/JointState``: :class:`JointStateEncoder`, :func:`decode_joint_state`;
+* ``geometry_msgs/msg/WrenchStamped``: :class:`WrenchStampedEncoder`,
+  :func:`decode_wrench_stamped`;
+* ``rosgraph_msgs/msg/Clock``: :func:`encode_clock`, :func:`decode_clock`.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from functools import lru_cache
+from typing import NamedTuple
+
+ENCAPSULATION = b"\x00\x01\x00\x00"
+"""Encapsulation header of every payload: CDR, little endian, no options."""
+
+_HEADER_SIZE = len(ENCAPSULATION)
+_NS_PER_S = 1_000_000_000
+_STAMP = struct.Struct("<iI")
+_FRAME_OFFSET = _HEADER_SIZE + _STAMP.size
+_UINT32 = struct.Struct("<I")
+_CLOCK = struct.Struct(f"<{_HEADER_SIZE}siI")
+_VECTOR3_PAIR = struct.Struct("<6d")
+
+
+class JointStateValues(NamedTuple):
+    """Fields of a ``sensor_msgs/msg/JointState``; units are those the topic publishes."""
+
+    stamp_ns: int
+    frame_id: str
+    names: tuple[str, ...]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+    effort: tuple[float, ...]
+
+
+class WrenchValues(NamedTuple):
+    """Fields of a ``geometry_msgs/msg/WrenchStamped``: force (N) and torque (N·m), x y z."""
+
+    stamp_ns: int
+    frame_id: str
+    force_N: tuple[float, float, float]
+    torque_Nm: tuple[float, float, float]
+
+
+def _padding(offset: int, alignment: int) -> int:
+    """Zero bytes that align absolute ``offset`` to ``alignment`` within the CDR body."""
+    return -(offset - _HEADER_SIZE) % alignment
+
+
+def _string_bytes(text: str, offset: int) -> bytes:
+    """CDR string at absolute ``offset`` (4-aligned), padded so the next field is 4-aligned."""
+    if "\x00" in text:
+        raise ValueError(f"a CDR string cannot contain NUL: {text!r}")
+    raw = text.encode("utf-8") + b"\x00"
+    body = _UINT32.pack(len(raw)) + raw
+    return body + bytes(_padding(offset + len(body), 4))
+
+
+class JointStateEncoder:
+    """Encoder of the JointState messages of one topic: frame id and joint names are fixed.
+
+    The bytes from ``frame_id`` to the end of ``name`` are encoded once; each array-length
+    combination gets a precompiled :class:`struct.Struct` on first use.
+    """
+
+    def __init__(self, frame_id: str, names: Sequence[str]) -> None:
+        self.frame_id = frame_id
+        self.names = tuple(names)
+        fixed = _string_bytes(frame_id, _FRAME_OFFSET) + _UINT32.pack(len(self.names))
+        for name in self.names:
+            fixed += _string_bytes(name, _FRAME_OFFSET + len(fixed))
+        self._fixed = fixed
+        self._arrays_offset = _FRAME_OFFSET + len(fixed)
+        self._structs: dict[tuple[int, int, int], struct.Struct] = {}
+
+    def _struct(self, lengths: tuple[int, int, int]) -> struct.Struct:
+        """Struct of a whole message whose three float64 sequences have ``lengths``."""
+        layout = f"<{_HEADER_SIZE}siI{len(self._fixed)}s"
+        offset = self._arrays_offset
+        for length in lengths:
+            layout += "I"
+            offset += _UINT32.size
+            if length:
+                pad = _padding(offset, 8)
+                layout += f"{pad}x{length}d"
+                offset += pad + 8 * length
+        compiled = self._structs[lengths] = struct.Struct(layout)
+        return compiled
+
+    def encode(
+        self,
+        stamp_ns: int,
+        position: Sequence[float],
+        velocity: Sequence[float] = (),
+        effort: Sequence[float] = (),
+    ) -> bytes:
+        """CDR payload of one message; ``stamp_ns`` in ns, arrays in the topic's units."""
+        lengths = (len(position), len(velocity), len(effort))
+        compiled = self._structs.get(lengths) or self._struct(lengths)
+        sec, nanosec = divmod(stamp_ns, _NS_PER_S)
+        return compiled.pack(
+            ENCAPSULATION, sec, nanosec, self._fixed,
+            lengths[0], *position, lengths[1], *velocity, lengths[2], *effort,
+        )
+
+
+class WrenchStampedEncoder:
+    """Encoder of the WrenchStamped messages of one topic: the frame id is fixed."""
+
+    def __init__(self, frame_id: str) -> None:
+        self.frame_id = frame_id
+        frame = _string_bytes(frame_id, _FRAME_OFFSET)
+        frame += bytes(_padding(_FRAME_OFFSET + len(frame), 8))
+        self._frame = frame
+        self._struct = struct.Struct(f"<{_HEADER_SIZE}siI{len(frame)}s6d")
+
+    def encode(self, stamp_ns: int, force_N: Sequence[float], torque_Nm: Sequence[float]) -> bytes:
+        """CDR payload of one message: stamp (ns), force (N) and torque (N·m) as x, y, z."""
+        sec, nanosec = divmod(stamp_ns, _NS_PER_S)
+        fx, fy, fz = force_N
+        tx, ty, tz = torque_Nm
+        return self._struct.pack(ENCAPSULATION, sec, nanosec, self._frame, fx, fy, fz, tx, ty, tz)
+
+
+def encode_clock(stamp_ns: int) -> bytes:
+    """CDR payload of a ``rosgraph_msgs/msg/Clock`` at ``stamp_ns`` (ns)."""
+    sec, nanosec = divmod(stamp_ns, _NS_PER_S)
+    return _CLOCK.pack(ENCAPSULATION, sec, nanosec)
+
+
+@lru_cache(maxsize=64)
+def _float64s_struct(count: int) -> struct.Struct:
+    """Struct of ``count`` little-endian float64 values."""
+    return struct.Struct(f"<{count}d")
+
+
+def _check_encapsulation(data: bytes | memoryview) -> None:
+    """ValueError unless ``data`` starts with :data:`ENCAPSULATION`."""
+    if data[:_HEADER_SIZE] != ENCAPSULATION:
+        raise ValueError(f"unsupported CDR encapsulation {bytes(data[:_HEADER_SIZE]).hex()}")
+
+
+def _string(data: bytes | memoryview, offset: int) -> tuple[str, int]:
+    """String whose length field is at absolute ``offset``; the string and the offset after it."""
+    offset += -offset % 4
+    (length,) = _UINT32.unpack_from(data, offset)
+    start = offset + _UINT32.size
+    raw = data[start:start + length]
+    if len(raw) != length or (length and raw[-1]):
+        raise ValueError(f"CDR string of {length} bytes at byte {start} is cut or unterminated")
+    return str(raw[:-1], "utf-8"), start + length
+
+
+def _float64s(data: bytes | memoryview, offset: int) -> tuple[tuple[float, ...], int]:
+    """float64 sequence whose count is at absolute ``offset``; its values and the offset after it."""
+    offset += -offset % 4
+    (count,) = _UINT32.unpack_from(data, offset)
+    offset += _UINT32.size
+    if not count:
+        return (), offset
+    offset += _padding(offset, 8)
+    compiled = _float64s_struct(count)
+    return compiled.unpack_from(data, offset), offset + compiled.size
+
+
+class _Malformed:
+    """Context that reports any failure while decoding a ``kind`` payload as one ValueError."""
+
+    __slots__ = ("kind",)
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, _tb: object) -> bool:
+        if exc_type is not None and issubclass(exc_type, (struct.error, ValueError)):
+            raise ValueError(f"{self.kind} payload does not decode: {exc}") from exc
+        return False
+
+
+_JOINT_STATE_MALFORMED = _Malformed("JointState")
+_WRENCH_MALFORMED = _Malformed("WrenchStamped")
+_CLOCK_MALFORMED = _Malformed("Clock")
+
+
+class JointStateDecoder:
+    """Decoder of the JointState messages of one topic.
+
+    Frame id and names are parsed once and reused while the bytes that hold them repeat, so a
+    topic with fixed names decodes at the cost of its three arrays.
+    """
+
+    __slots__ = ("_frame_id", "_names", "_prefix")
+
+    def __init__(self) -> None:
+        self._prefix: bytes | None = None
+        self._frame_id = ""
+        self._names: tuple[str, ...] = ()
+
+    def _parse_prefix(self, data: bytes | memoryview) -> int:
+        """Parse frame id and names, remember their bytes; the offset after them."""
+        self._frame_id, offset = _string(data, _FRAME_OFFSET)
+        offset += -offset % 4
+        (count,) = _UINT32.unpack_from(data, offset)
+        offset += _UINT32.size
+        names = []
+        for _ in range(count):
+            name, offset = _string(data, offset)
+            names.append(name)
+        self._names = tuple(names)
+        self._prefix = bytes(data[_FRAME_OFFSET:offset])
+        return offset
+
+    def __call__(self, data: bytes | memoryview) -> JointStateValues:
+        """Fields of one payload; ValueError if it is malformed."""
+        with _JOINT_STATE_MALFORMED:
+            _check_encapsulation(data)
+            sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+            prefix = self._prefix
+            offset = _FRAME_OFFSET + len(prefix) if prefix is not None else 0
+            if prefix is None or data[_FRAME_OFFSET:offset] != prefix:
+                offset = self._parse_prefix(data)
+            position, offset = _float64s(data, offset)
+            velocity, offset = _float64s(data, offset)
+            effort, offset = _float64s(data, offset)
+            return JointStateValues(
+                sec * _NS_PER_S + nanosec, self._frame_id, self._names, position, velocity, effort
+            )
+
+
+def decode_joint_state(data: bytes | memoryview) -> JointStateValues:
+    """Fields of a ``sensor_msgs/msg/JointState`` payload; ValueError if it is malformed."""
+    return JointStateDecoder()(data)
+
+
+def decode_wrench_stamped(data: bytes | memoryview) -> WrenchValues:
+    """Fields of a ``geometry_msgs/msg/WrenchStamped`` payload; ValueError if it is malformed."""
+    with _WRENCH_MALFORMED:
+        _check_encapsulation(data)
+        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+        frame_id, offset = _string(data, _FRAME_OFFSET)
+        values = _VECTOR3_PAIR.unpack_from(data, offset + _padding(offset, 8))
+        return WrenchValues(sec * _NS_PER_S + nanosec, frame_id, values[:3], values[3:])
+
+
+def decode_clock(data: bytes | memoryview) -> int:
+    """Stamp (ns) of a ``rosgraph_msgs/msg/Clock`` payload; ValueError if it is malformed."""
+    with _CLOCK_MALFORMED:
+        _check_encapsulation(data)
+        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+        return sec * _NS_PER_S + nanosec

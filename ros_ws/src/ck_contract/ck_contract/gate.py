@@ -1,0 +1,42 @@
+"""Per-step input gate of a lockstep node (pure): holds inputs by step until a step is complete."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class StepGate:
+    """Collects the inputs ``(topic, lag)`` of a node and tells when step ``k`` can run.
+
+    ``put(topic, k, value)`` stores the message of ``topic`` stamped ``t_k``; step ``k`` is
+    ready when every input with ``k - lag >= 0`` has its message for step ``k - lag``.
+    """
+
+    def __init__(self, inputs: tuple[tuple[str, int], ...]) -> None:
+        self._lags = dict(inputs)
+        self._store: dict[str, dict[int, Any]] = {topic: {} for topic in self._lags}
+
+    def put(self, topic: str, k: int, value: Any) -> None:
+        """Store the input of ``topic`` for step ``k`` (a repeated stamp overwrites)."""
+        self._store[topic][k] = value
+
+    def missing(self, k: int) -> list[str]:
+        """Topics whose input for step ``k`` has not arrived."""
+        return [
+            topic for topic, lag in self._lags.items()
+            if k - lag >= 0 and (k - lag) not in self._store[topic]
+        ]
+
+    def ready(self, k: int) -> bool:
+        """True when step ``k`` has all its inputs."""
+        return not self.missing(k)
+
+    def take(self, k: int) -> dict[str, Any]:
+        """The inputs of step ``k`` (``None`` where ``k - lag < 0``); older entries are dropped."""
+        out: dict[str, Any] = {}
+        for topic, lag in self._lags.items():
+            store = self._store[topic]
+            out[topic] = store.pop(k - lag, None)
+            for old in [s for s in store if s < k - lag]:
+                del store[old]
+        return out

@@ -1,0 +1,205 @@
+"""Base class of every model node: parameters, contract topics, start barrier, per-step gate.
+
+A subclass names itself and implements :meth:`LockstepNode.compute` (one step from the
+inputs the gate collected). Time is the stamp of the step; wall time is used for one thing
+only, the lockstep timeout.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rcl_interfaces.msg import ParameterDescriptor
+from std_msgs.msg import String
+
+from ck_contract import messages, params, wiring
+from ck_contract import topics as t
+from ck_contract.errors import CkDriveError, LockstepTimeout
+from ck_contract.gate import StepGate
+from ck_contract.records import JointFields
+from ck_contract.scenarios import Scenario, load_scenario
+from ck_contract.timebase import n_steps, stamp_ns, step_of
+
+READY_TOPIC = "lockstep/ready"
+
+
+class NodeFailure(CkDriveError):
+    """A node stopped: carries the node name and the reason."""
+
+    def __init__(self, node: str, reason: str) -> None:
+        super().__init__(f"node {node!r} failed: {reason}")
+        self.node = node
+        self.reason = reason
+
+
+def declare_contract_parameters(node: Node) -> params.Params:
+    """Declare every contract parameter on ``node`` (any type accepted) and validate the set."""
+    defaults = params.read_params_file(params.default_params_path())
+    descriptor = ParameterDescriptor(dynamic_typing=True)
+    raw: dict[str, Any] = {}
+    for name in params.SCHEMA:
+        value = node.declare_parameter(name, defaults[name], descriptor).value
+        raw[name] = value
+    return params.validate(raw)
+
+
+class LockstepNode(Node):
+    """A node of the lockstep graph (see ck_contract.wiring for its inputs and outputs)."""
+
+    def __init__(self, role: str, **node_kwargs: Any) -> None:
+        super().__init__(role, **node_kwargs)
+        self.role = role
+        self.set_parameters([Parameter("use_sim_time", Parameter.Type.BOOL, True)])
+        self.params = declare_contract_parameters(self)
+        self.scenario: Scenario = load_scenario(str(self.params["run.scenario"]), str(self.params["run.scenario_file"]))
+        self.period_s = float(self.params["control.period_s"])
+        self.n_steps = n_steps(float(self.scenario["duration_s"]), self.period_s)
+        self.timeout_s = float(self.params["lockstep.timeout_s"])
+        self.step = 0
+        self.failure: NodeFailure | None = None
+        self._inputs = wiring.INPUTS[role]
+        self._gate = StepGate(self._inputs)
+        self._pubs = {
+            name: self.create_publisher(messages.TOPIC_CLASSES[name], name, messages.LOCKSTEP_QOS)
+            for name in wiring.OUTPUTS[role]
+        }
+        self._subs = [
+            self.create_subscription(
+                messages.TOPIC_CLASSES[name], name, self._on_input(name), messages.LOCKSTEP_QOS
+            )
+            for name, _ in self._inputs
+        ]
+        self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
+        self._announced = False
+        self._waiting_since = time.monotonic()
+
+    # -- start barrier -------------------------------------------------------------------
+    def matched(self) -> bool:
+        """True when every output has all its readers (model nodes + recorder) and every input a writer."""
+        for name, pub in self._pubs.items():
+            if pub.get_subscription_count() < len(wiring.subscribers(name)) + 1:
+                return False
+        return all(sub.get_publisher_count() >= 1 for sub in self._subs)
+
+    def announce_when_matched(self) -> bool:
+        """Publish this node's name on the ready topic once it is matched; True once announced."""
+        if not self._announced and self.matched():
+            self._ready_pub.publish(String(data=self.role))
+            self._announced = True
+            self._waiting_since = time.monotonic()
+        return self._announced
+
+    # -- stepping ------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        """True when every step of the run has been computed."""
+        return self.step >= self.n_steps
+
+    def _on_input(self, name: str) -> Callable[[Any], None]:
+        def callback(msg: Any) -> None:
+            if self.failure is not None:
+                return
+            self._gate.put(name, step_of(messages.stamp_ns_of(msg), self.period_s), msg)
+            self._run_ready_steps()
+
+        return callback
+
+    def _run_ready_steps(self) -> None:
+        try:
+            while not self.done and self._gate.ready(self.step):
+                self.compute(self.step, self._gate.take(self.step))
+                self.step += 1
+                self._waiting_since = time.monotonic()
+        except CkDriveError as exc:
+            self.failure = NodeFailure(self.role, str(exc))
+            raise self.failure from None
+
+    def compute(self, k: int, inputs: dict[str, Any]) -> None:
+        """Compute step ``k`` from its inputs (messages by topic; ``None`` before the run starts)."""
+        raise NotImplementedError
+
+    def check_timeout(self) -> None:
+        """Raise :class:`NodeFailure` (a lockstep timeout) when the current step waited too long."""
+        if self.done or not self._announced:
+            return
+        waited_s = time.monotonic() - self._waiting_since
+        if waited_s > self.timeout_s:
+            missing = self._gate.missing(self.step)
+            quiet = ", ".join(f"{name!r} (from {wiring.publisher_of(name)!r})" for name in missing)
+            self.failure = NodeFailure(
+                self.role,
+                str(LockstepTimeout(f"waited {waited_s:.1f} s for step {self.step}: no message on {quiet}")),
+            )
+            raise self.failure
+
+    def on_idle(self) -> None:
+        """Called by the spin loop between events (the plant starts the run here)."""
+
+    def flush(self, timeout_s: float = 2.0) -> None:
+        """Wait until the readers acknowledged every published message (reliable QoS)."""
+        from rclpy.duration import Duration
+
+        for pub in self._pubs.values():
+            pub.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    # -- publishing ----------------------------------------------------------------------
+    def stamp_ns(self, k: int) -> int:
+        """Stamp of step ``k``."""
+        return stamp_ns(k, self.period_s)
+
+    def publish_joints(self, topic: str, k: int, fields: JointFields) -> None:
+        """Publish a JointState on ``topic`` for step ``k``."""
+        self._pubs[topic].publish(messages.joint_state(self.stamp_ns(k), fields))
+
+    def publish_wrench(self, topic: str, k: int, fields: Any) -> None:
+        """Publish a WrenchStamped on ``topic`` for step ``k``."""
+        self._pubs[topic].publish(messages.wrench(self.stamp_ns(k), fields))
+
+    def publish_clock(self, k: int) -> None:
+        """Publish /clock for step ``k``."""
+        self._pubs[t.CLOCK].publish(messages.clock(self.stamp_ns(k)))
+
+
+def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | None = None) -> int:
+    """``main`` of a node executable: init, spin until the run is done or fails, shut down.
+
+    Returns the process exit code: 0 when the run completed, 1 with a one-line message on
+    stderr naming the node and the reason otherwise.
+    """
+    import sys
+
+    from rclpy.experimental import EventsExecutor
+
+    rclpy.init(args=args)
+    node: LockstepNode | None = None
+    code = 0
+    try:
+        node = node_factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while not node.done:
+            executor.spin_once(timeout_sec=0.05)
+            node.announce_when_matched()
+            node.on_idle()
+            node.check_timeout()
+        # Let the last messages reach their readers before the process goes away.
+        node.flush()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 130
+    except NodeFailure as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    except CkDriveError as exc:
+        print(f"error: node {node.role if node else '?'!r}: {exc}", file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

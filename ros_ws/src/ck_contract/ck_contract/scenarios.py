@@ -1,0 +1,225 @@
+"""Built-in scenarios: reference trajectory, cutting-force profile, parameter overrides, and
+what analysis each supports. Pure data plus the ISO 230-2 test-cycle builder.
+
+A scenario is a JSON-compatible dict (so a run stores it in its bag and a user can write one):
+``name``, ``summary``, ``duration_s``, ``trajectory`` (ck_master_ctrl_pkg.trajectory spec),
+``force`` (ck_plant_pkg.injector spec), ``overrides`` (parameter values), ``analysis``.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+SCENARIO_NAMES = ("step", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2")
+DEFAULT_SCENARIO = "reversal_disturbance"
+RAPID_M_S = 0.2  # 12 m/min
+FEED_M_S = 0.05  # 3 m/min
+ACCEL_M_S2 = 1.0
+JERK_M_S3 = 20.0
+DESIGN_THRUST_N = 50_000.0
+
+Scenario = dict[str, Any]
+
+
+def _moves(start_m: float, moves: list[dict[str, float]], v_m_s: float) -> dict[str, Any]:
+    return {
+        "kind": "moves",
+        "start_m": start_m,
+        "profile": "jerk_limited",
+        "v_max_m_s": v_m_s,
+        "a_max_m_s2": ACCEL_M_S2,
+        "j_max_m_s3": JERK_M_S3,
+        "moves": moves,
+    }
+
+
+def iso230_2_targets_m(length_m: float = 2.0, per_metre: int = 5, start_m: float = 0.0) -> list[float]:
+    """ISO 230-2 target positions P_i = (i-1) p + r_i over ``length_m``.
+
+    ``p = length / (n-1)`` with ``n = per_metre * length + 1`` targets; the irregular offsets
+    ``r_i`` (a fixed fraction of the 25.13 mm rack pitch, alternating in sign and size) keep the
+    targets from aliasing with the rack pitch, and the end targets stay inside the travel.
+    """
+    n = int(round(per_metre * length_m)) + 1
+    spacing = length_m / (n - 1)
+    pitch = math.pi * 0.008
+    offsets = [0.0] + [((-1) ** i) * pitch * (0.13 + 0.07 * (i % 3)) for i in range(1, n - 1)] + [0.0]
+    return [round(start_m + i * spacing + offsets[i], 6) for i in range(n)]
+
+
+def iso230_2_cycle(
+    targets_m: list[float], runs: int = 5, dwell_s: float = 1.0, overshoot_m: float = 0.01,
+    measure_s: float = 0.5, v_m_s: float = RAPID_M_S,
+) -> tuple[dict[str, Any], list[dict[str, Any]], float]:
+    """The ISO 230-2 linear standard test cycle as a trajectory spec, its measurements and duration.
+
+    Each run approaches every target upwards, overshoots the last one by ``overshoot_m``, then
+    approaches every target downwards and overshoots the first one, ``runs`` times. A
+    measurement window is the last ``measure_s`` of each dwell.
+    """
+    from_m = targets_m[0] - overshoot_m
+    moves: list[dict[str, float]] = []
+    plan: list[tuple[int, str, int]] = []
+    for j in range(runs):
+        for i in range(len(targets_m)):
+            moves.append({"to_m": targets_m[i], "dwell_s": dwell_s})
+            plan.append((i, "up", j))
+        moves.append({"to_m": targets_m[-1] + overshoot_m, "dwell_s": 0.2})
+        plan.append((-1, "", j))
+        for i in reversed(range(len(targets_m))):
+            moves.append({"to_m": targets_m[i], "dwell_s": dwell_s})
+            plan.append((i, "down", j))
+        moves.append({"to_m": from_m, "dwell_s": 0.2})
+        plan.append((-1, "", j))
+    spec = _moves(from_m, moves, v_m_s)
+    # Move end times follow from the trajectory module; measurements refer to moves by index.
+    measurements = [
+        {"move": n, "target": i, "direction": d, "run": j, "measure_s": measure_s}
+        for n, (i, d, j) in enumerate(plan)
+        if i >= 0
+    ]
+    duration_s = _moves_duration_bound_s(from_m, moves, v_m_s)
+    return spec, measurements, duration_s
+
+
+def _moves_duration_bound_s(start_m: float, moves: list[dict[str, float]], v_m_s: float) -> float:
+    """Upper bound of a move sequence's duration: trapezoid time + jerk phases + dwell + 0.5 s."""
+    t = 0.5
+    x = start_m
+    for mv in moves:
+        dist = abs(mv["to_m"] - x)
+        t += dist / v_m_s + v_m_s / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3 + 2.0 * math.sqrt(dist / ACCEL_M_S2)
+        t += mv["dwell_s"]
+        x = mv["to_m"]
+    return math.ceil(t)
+
+
+def _builtin(name: str) -> Scenario:
+    if name == "step":
+        return {
+            "name": "step",
+            "summary": "0.1 mm position step at 0.1 s, held 0.4 s (paper Table 3, Fig. 6)",
+            "duration_s": 0.5,
+            "trajectory": {"kind": "step", "at_s": 0.1, "from_m": 0.0, "to_m": 1e-4},
+            "force": {"kind": "constant", "force_N": 0.0},
+            "overrides": {},
+            "analysis": {"groups": ["tracking", "preload"], "step": {"time_s": 0.1, "amplitude_m": 1e-4}},
+        }
+    if name == "sine":
+        return {
+            "name": "sine",
+            "summary": "5 mm, 2 Hz sine tracking over 3 s (paper Table 3, Fig. 6)",
+            "duration_s": 3.0,
+            "trajectory": {"kind": "sine", "offset_m": 0.0, "amplitude_m": 0.005, "freq_Hz": 2.0,
+                           "start_s": 0.0, "ramp_cycles": 1},
+            "force": {"kind": "constant", "force_N": 0.0},
+            "overrides": {},
+            "analysis": {"groups": ["tracking", "reversal", "preload"], "sine": {"freq_Hz": 2.0, "start_s": 0.5}},
+        }
+    if name == "reversal_disturbance":
+        return {
+            "name": "reversal_disturbance",
+            "summary": "3 m/min feed with reversals near 2 s and 8 s, 50 kN cutting force during 5-7 s "
+                       "(paper Tables 4-5, Figs. 7-8)",
+            "duration_s": 10.0,
+            "trajectory": _moves(0.0, [{"to_m": 0.1, "dwell_s": 0.0}, {"to_m": -0.2, "dwell_s": 0.0},
+                                       {"to_m": -0.1, "dwell_s": 10.0}], FEED_M_S),
+            # The carriage moves -x during 5-7 s; the cutting force resists it (+x), ramped in 20 ms.
+            "force": {"kind": "window", "start_s": 5.0, "end_s": 7.0, "force_N": DESIGN_THRUST_N,
+                      "ramp_s": 0.02},
+            "overrides": {},
+            "analysis": {"groups": ["tracking", "reversal", "disturbance", "preload"],
+                         "disturbance": {"start_s": 5.0, "end_s": 7.0}},
+        }
+    if name == "accuracy_10s":
+        return {
+            "name": "accuracy_10s",
+            "summary": "10 s heavy-cutting cycle: 12 m/min rapid, 50 kN cut at 1 m/min, 5 K temperature "
+                       "rise, all five error sources on (paper Table 6, Fig. 9)",
+            "duration_s": 10.0,
+            "trajectory": {
+                "kind": "moves", "start_m": -0.4, "profile": "jerk_limited", "v_max_m_s": RAPID_M_S,
+                "a_max_m_s2": ACCEL_M_S2, "j_max_m_s3": JERK_M_S3,
+                "moves": [{"to_m": 0.4, "dwell_s": 0.3},
+                          {"to_m": 0.32, "dwell_s": 10.0, "v_max_m_s": 1.0 / 60.0}],
+            },
+            # Cut during the slow -x feed (about 5.2-9.9 s): the force resists it (+x).
+            "force": {"kind": "window", "start_s": 5.6, "end_s": 9.6, "force_N": DESIGN_THRUST_N,
+                      "ramp_s": 0.05},
+            "overrides": {"thermal.temperature_rise_K": 5.0, "thermal.rise_time_s": 10.0},
+            "analysis": {"groups": ["tracking", "disturbance", "preload"],
+                         "disturbance": {"start_s": 5.6, "end_s": 9.6}},
+        }
+    if name == "iso230_2":
+        targets = iso230_2_targets_m()
+        spec, measurements, duration_s = iso230_2_cycle(targets)
+        return {
+            "name": "iso230_2",
+            "summary": f"ISO 230-2 standard test cycle over 2 m: {len(targets)} targets, 5 approaches each way, "
+                       "1 s dwell, 12 m/min",
+            "duration_s": duration_s,
+            "trajectory": spec,
+            "force": {"kind": "constant", "force_N": 0.0},
+            "overrides": {},
+            "analysis": {"groups": ["iso230_2", "preload"],
+                         "iso230_2": {"targets_m": targets, "measurements": measurements}},
+        }
+    from ck_contract.errors import ScenarioError
+
+    raise ScenarioError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIO_NAMES)}")
+
+
+def initial_position_m(scenario: Mapping[str, Any]) -> float:
+    """Carriage position the run starts at: where the reference trajectory starts (m)."""
+    traj = scenario["trajectory"]
+    key = {"moves": "start_m", "step": "from_m", "sine": "offset_m"}.get(traj.get("kind", ""), "start_m")
+    return float(traj.get(key, 0.0))
+
+
+def builtin_scenario(name: str) -> Scenario:
+    """A deep copy of the built-in scenario ``name``; raises ScenarioError for an unknown name."""
+    return copy.deepcopy(_builtin(name))
+
+
+def load_scenario(name: str, scenario_file: str = "") -> Scenario:
+    """The scenario a run plays: a JSON file (when ``scenario_file`` is set) or a built-in."""
+    from ck_contract.errors import ScenarioError
+
+    if not scenario_file:
+        return builtin_scenario(name)
+    try:
+        doc = json.loads(Path(scenario_file).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {scenario_file!r} does not exist") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ScenarioError(f"scenario file {scenario_file!r} cannot be read as JSON: {exc}") from None
+    return check_scenario(doc, scenario_file)
+
+
+_REQUIRED: Mapping[str, type | tuple[type, ...]] = {
+    "name": str, "duration_s": (int, float), "trajectory": dict, "force": dict,
+}
+
+
+def check_scenario(doc: Any, source: str) -> Scenario:
+    """Check the top-level shape of a scenario dict; fill optional fields."""
+    from ck_contract.errors import ScenarioError
+
+    if not isinstance(doc, dict):
+        raise ScenarioError(f"scenario {source!r} must be a JSON object")
+    for key, kind in _REQUIRED.items():
+        if key not in doc:
+            raise ScenarioError(f"scenario {source!r} has no {key!r}; allowed: an object with {', '.join(_REQUIRED)}")
+        if not isinstance(doc[key], kind) or isinstance(doc[key], bool):
+            raise ScenarioError(f"scenario {source!r}: {key!r} = {doc[key]!r} has the wrong type")
+    if not 0.0 < float(doc["duration_s"]) <= 3600.0:
+        raise ScenarioError(f"scenario {source!r}: duration_s = {doc['duration_s']!r}; allowed: (0, 3600]")
+    doc.setdefault("summary", "")
+    doc.setdefault("overrides", {})
+    doc.setdefault("analysis", {"groups": ["tracking", "preload"]})
+    return doc

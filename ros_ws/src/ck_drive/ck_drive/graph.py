@@ -1,0 +1,279 @@
+"""The two ROS executors: ``composed`` (every node in this process, one executor) and
+``processes`` (one OS process per model node, started from the installed executables).
+
+Both host the recorder node in this process, run the start barrier and the lockstep, and stop
+the whole run at the first failure, naming the node and the topics that went quiet.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ck_contract import params as params_mod
+from ck_contract import topics as t
+from ck_contract import wiring
+from ck_contract.errors import CkDriveError
+from ck_contract.lockstep_node import LockstepNode, NodeFailure
+from ck_drive.bag_writer import BagWriter
+from ck_drive.domains import DomainLease
+from ck_drive.progress import Progress
+from ck_drive.recorder_node import RecorderNode
+from ck_drive.run_spec import RunSpec
+
+NAMESPACE = "/ck"
+CHECK_EVERY_S = 0.05
+STOP_GRACE_S = 3.0
+
+# Node executables: (package, executable), as `ros2 run PACKAGE EXECUTABLE` names them.
+EXECUTABLES: dict[str, tuple[str, str]] = {
+    t.PLANT_NODE: ("ck_plant_pkg", "plant_node"),
+    t.INJECTOR_NODE: ("ck_plant_pkg", "injector_node"),
+    t.DOB_NODE: ("ck_dob_pkg", "dob_node"),
+    t.MASTER_NODE: ("ck_master_ctrl_pkg", "master_node"),
+    t.SLAVE_NODE: ("ck_slave_force_pkg", "slave_node"),
+}
+
+
+class RunInterrupted(CkDriveError):
+    """The launcher received SIGINT or SIGTERM."""
+
+
+@contextmanager
+def interrupts_raise() -> Iterator[None]:
+    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the run is going."""
+    def handler(signum: int, _frame: Any) -> None:
+        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@contextmanager
+def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
+    """An rclpy context in the run's domain with the run's parameter file for every node."""
+    os.environ.update(lease.env())
+    context = Context()
+    rclpy.init(context=context, domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO,
+               args=["--ros-args", "--params-file", str(params_path)])
+    try:
+        yield context
+    finally:
+        rclpy.try_shutdown(context=context)
+
+
+def quiet_topics(recorder: RecorderNode) -> str:
+    """Topics with the fewest recorded messages (those that went quiet first)."""
+    low = min(recorder.counts.values())
+    names = [name for name, c in recorder.counts.items() if c == low]
+    return ", ".join(repr(n) for n in names) + f" after {low} messages"
+
+
+class GraphRun:
+    """State shared by both ROS executors: lease, parameter file, recorder, progress."""
+
+    def __init__(self, spec: RunSpec, writer: BagWriter, progress: Progress) -> None:
+        self.spec = spec
+        self.writer = writer
+        self.progress = progress
+        self.lease = DomainLease()
+        self.tmp = tempfile.TemporaryDirectory(prefix="ckdrive-run-")
+        self.params_path = Path(self.tmp.name) / "params.yaml"
+        self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")
+        self.timeout_s = float(spec.params["lockstep.timeout_s"])
+
+    def close(self) -> None:
+        """Free the domain and the temporary files."""
+        self.lease.release()
+        self.tmp.cleanup()
+
+    def spin(self, executor: EventsExecutor, recorder: RecorderNode, nodes: list[LockstepNode],
+             check: Callable[[], None]) -> int:
+        """Spin until the recorder holds every step; returns the number of complete steps."""
+        last_check = 0.0
+        last_count = -1
+        last_progress = time.monotonic()
+        while not recorder.done:
+            executor.spin_once(timeout_sec=CHECK_EVERY_S)
+            now = time.monotonic()
+            if now - last_check < CHECK_EVERY_S:
+                continue
+            last_check = now
+            recorder.announce_when_matched()
+            for node in nodes:
+                node.announce_when_matched()
+                node.on_idle()
+                node.check_timeout()
+            check()
+            done = recorder.steps_complete()
+            self.progress.update(done)
+            if done != last_count:
+                last_count, last_progress = done, now
+            elif recorder.announced and now - last_progress > self.timeout_s + 2.0:
+                raise CkDriveError(f"the run stalled: no step completed for {now - last_progress:.1f} s; "
+                                   f"quiet topics: {quiet_topics(recorder)}")
+        return recorder.steps_complete()
+
+
+def run_composed(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
+    """All nodes in this process on one EventsExecutor; returns the steps completed."""
+    from ck_dob_pkg.dob_node import DobNode
+    from ck_master_ctrl_pkg.master_node import MasterNode
+    from ck_plant_pkg.injector_node import InjectorNode
+    from ck_plant_pkg.plant_node import PlantNode
+    from ck_slave_force_pkg.slave_node import SlaveNode
+
+    run = GraphRun(spec, writer, progress)
+    try:
+        with ros_context(run.lease, run.params_path) as context:
+            kw = {"context": context, "namespace": NAMESPACE}
+            recorder = RecorderNode(writer, **kw)
+            nodes: list[LockstepNode] = [cls(**kw) for cls in (PlantNode, InjectorNode, DobNode, MasterNode, SlaveNode)]
+            executor = EventsExecutor(context=context)
+            for n in [recorder, *nodes]:
+                executor.add_node(n)
+            try:
+                return run.spin(executor, recorder, nodes, lambda: None)
+            except NodeFailure:
+                raise
+            finally:
+                executor.shutdown()
+                for n in [recorder, *nodes]:
+                    n.destroy_node()
+    finally:
+        run.close()
+
+
+def install_env(install_base: Path) -> dict[str, str]:
+    """What sourcing a colcon install's setup script sets for Python nodes: every package's
+    site-packages on PYTHONPATH and the install prefixes on AMENT_PREFIX_PATH."""
+    prefixes = sorted(p for p in Path(install_base).iterdir() if (p / "share").is_dir())
+    site = [str(q) for p in prefixes for q in sorted((p / "lib").glob("python3*/site-packages"))]
+    old_path = os.environ.get("PYTHONPATH", "")
+    old_ament = os.environ.get("AMENT_PREFIX_PATH", "")
+    return {
+        "PYTHONPATH": os.pathsep.join([*site, *([old_path] if old_path else [])]),
+        "AMENT_PREFIX_PATH": os.pathsep.join([*map(str, prefixes), *([old_ament] if old_ament else [])]),
+    }
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Where an executable is installed: the colcon install base given by CKDRIVE_INSTALL_BASE
+    (``<base>/<pkg>/lib/<pkg>/<exe>``, what ``ros2 run`` starts), else this environment's bin/."""
+    base = os.environ.get("CKDRIVE_INSTALL_BASE")
+    if base:
+        path = Path(base) / package / "lib" / package / executable
+    else:
+        path = Path(sys.executable).parent / executable
+    if not path.exists():
+        raise CkDriveError(f"executable {executable!r} of package {package!r} not found at {str(path)!r}")
+    return path
+
+
+def _die_with_parent() -> None:
+    """In the child: receive SIGTERM when the launcher dies, so no node outlives its run."""
+    import ctypes
+
+    libc = ctypes.CDLL("libc.so.6", use_errno=True)
+    libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    os.setpgrp()
+
+
+def describe_exit(code: int) -> str:
+    """'exited with code 1' or 'was killed by SIGKILL'."""
+    if code < 0:
+        return f"was killed by {signal.Signals(-code).name}"
+    return f"exited with code {code}"
+
+
+def last_error_line(log_path: Path) -> str:
+    """The node's own last 'error:' line, if it wrote one."""
+    try:
+        lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return ""
+    errors = [line for line in lines if line.startswith("error:")]
+    return errors[-1][len("error:"):].strip() if errors else ""
+
+
+def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
+    """One OS process per model node (installed executables), recorder here; returns steps completed."""
+    run = GraphRun(spec, writer, progress)
+    children: dict[str, subprocess.Popen[bytes]] = {}
+    logs: dict[str, Path] = {}
+    try:
+        env = {**os.environ, **run.lease.env()}
+        if os.environ.get("CKDRIVE_INSTALL_BASE"):
+            env.update(install_env(Path(os.environ["CKDRIVE_INSTALL_BASE"])))
+        for role, (package, exe) in EXECUTABLES.items():
+            logs[role] = Path(run.tmp.name) / f"{role}.log"
+            with open(logs[role], "wb") as log:
+                children[role] = subprocess.Popen(
+                    [str(executable_path(package, exe)), "--ros-args", "--params-file", str(run.params_path),
+                     "-r", f"__ns:={NAMESPACE}"],
+                    env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                    preexec_fn=_die_with_parent,
+                )
+
+        def check() -> None:
+            for role, child in children.items():
+                code = child.poll()
+                if code is not None and code != 0:
+                    own = last_error_line(logs[role])
+                    outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
+                    detail = f"; it reported: {own}" if own else ""
+                    raise NodeFailure(role, f"process {child.pid} {describe_exit(code)}{detail}; "
+                                            f"its topics {outputs} went quiet (recorded: {quiet_topics(recorder)})")
+
+        with ros_context(run.lease, run.params_path) as context:
+            recorder = RecorderNode(writer, context=context, namespace=NAMESPACE)
+            executor = EventsExecutor(context=context)
+            executor.add_node(recorder)
+            try:
+                steps = run.spin(executor, recorder, [], check)
+            finally:
+                executor.shutdown()
+                recorder.destroy_node()
+        for role, child in children.items():
+            try:
+                code = child.wait(timeout=STOP_GRACE_S + 5.0)
+            except subprocess.TimeoutExpired:
+                code = None
+            if code not in (0, None):
+                raise NodeFailure(role, f"process {child.pid} {describe_exit(code)} after the run: "
+                                        f"{last_error_line(logs[role])}")
+        return steps
+    finally:
+        stop_children(children)
+        run.close()
+
+
+def stop_children(children: dict[str, subprocess.Popen[bytes]]) -> None:
+    """SIGTERM every child still running, SIGKILL what is left after a grace period; reap all."""
+    for child in children.values():
+        if child.poll() is None:
+            child.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    for child in children.values():
+        try:
+            child.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()

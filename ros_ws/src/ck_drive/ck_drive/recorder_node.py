@@ -1,0 +1,84 @@
+"""Recorder node: writes every contract topic of a run, as serialised on the wire, to one MCAP.
+
+It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised), takes the
+log time from the message stamp (sim time) and counts messages per topic: the run is complete
+when every topic holds one message per step.
+"""
+
+from __future__ import annotations
+
+import struct
+from typing import Any
+
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from ck_contract import messages
+from ck_contract import topics as t
+from ck_contract.lockstep_node import READY_TOPIC, declare_contract_parameters
+from ck_contract.scenarios import load_scenario
+from ck_contract.timebase import n_steps
+from ck_drive.bag_writer import BagWriter
+
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the 4-byte CDR header
+
+
+def stamp_ns_of_cdr(data: bytes) -> int:
+    """Stamp of a serialised contract message: every one starts with a builtin_interfaces/Time."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class RecorderNode(Node):
+    """Subscribes to every topic of :data:`ck_contract.topics.TOPICS` and writes them to ``writer``."""
+
+    def __init__(self, writer: BagWriter, **node_kwargs: Any) -> None:
+        super().__init__(t.RECORDER_NODE, **node_kwargs)
+        self.params = declare_contract_parameters(self)
+        scenario = load_scenario(str(self.params["run.scenario"]), str(self.params["run.scenario_file"]))
+        self.n_steps = n_steps(float(scenario["duration_s"]), float(self.params["control.period_s"]))
+        self.writer = writer
+        self.counts: dict[str, int] = {}
+        self._topic_of: dict[str, str] = {}
+        self._subs = []
+        for spec in t.TOPICS:
+            # Record under the resolved name (namespace applied), as the graph sees it.
+            sub = self.create_subscription(
+                messages.TOPIC_CLASSES[spec.name], spec.name, self._on_message(spec.name), messages.LOCKSTEP_QOS,
+                raw=True,
+            )
+            self._subs.append(sub)
+            self._topic_of[spec.name] = sub.topic_name
+            writer.add_topic(sub.topic_name, spec.msg_type)
+            self.counts[sub.topic_name] = 0
+        self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
+        self._announced = False
+
+    def _on_message(self, name: str) -> Any:
+        def callback(data: bytes) -> None:
+            topic = self._topic_of[name]
+            self.writer.write(topic, stamp_ns_of_cdr(data), data)
+            self.counts[topic] += 1
+
+        return callback
+
+    def announce_when_matched(self) -> bool:
+        """Announce readiness once every topic has its publisher."""
+        if not self._announced and all(sub.get_publisher_count() >= 1 for sub in self._subs):
+            self._ready_pub.publish(String(data=t.RECORDER_NODE))
+            self._announced = True
+        return self._announced
+
+    @property
+    def announced(self) -> bool:
+        """True once the recorder told the plant it is ready."""
+        return self._announced
+
+    @property
+    def done(self) -> bool:
+        """True when every topic holds one message per step."""
+        return all(c >= self.n_steps for c in self.counts.values())
+
+    def steps_complete(self) -> int:
+        """Number of steps for which every topic has been recorded."""
+        return min(self.counts.values()) if self.counts else 0

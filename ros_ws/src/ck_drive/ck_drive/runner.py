@@ -1,0 +1,83 @@
+"""Run a resolved scenario on one executor and close its bag with an honest status."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from ck_contract.errors import CkDriveError
+from ck_drive.bag_writer import BagWriter
+from ck_drive.progress import Progress
+from ck_drive.run_spec import RunSpec
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """What a run did: its bag, whether it completed, why not, and how fast it ran."""
+
+    bag_path: Path
+    complete: bool
+    reason: str
+    steps: int
+    n_steps: int
+    wall_s: float
+    sim_s: float
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+class RunFailed(CkDriveError):
+    """A run stopped before its last step; ``outcome`` describes the (closed, incomplete) bag."""
+
+    def __init__(self, outcome: RunOutcome) -> None:
+        super().__init__(f"run failed: {outcome.reason} (bag {str(outcome.bag_path)!r} marked incomplete)")
+        self.outcome = outcome
+
+
+def _executor(name: str):  # noqa: ANN202 - returns one of three run functions
+    if name == "direct":
+        from ck_drive.direct import run_direct
+
+        return run_direct
+    from ck_drive import graph
+
+    return graph.run_composed if name == "composed" else graph.run_processes
+
+
+def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
+    """Run ``spec``; the bag is closed (summary, footer, ``run_status`` metadata) in every case.
+
+    A failure (node fault, timeout, divergence, trip, interrupt) ends the run; the bag keeps every
+    step recorded before it and says why it is incomplete, and :class:`RunFailed` is raised
+    after the bag is closed, so the caller reports it and exits non-zero.
+    """
+    run = _executor(spec.executor)
+    period_s = float(spec.params["control.period_s"])
+    progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
+    writer = BagWriter(spec.bag_path, metadata=spec.metadata)
+    start = time.monotonic()
+    steps = 0
+    failure: BaseException | None = None
+    try:
+        steps = run(spec, writer, progress)
+    except (CkDriveError, KeyboardInterrupt) as exc:
+        failure = exc
+    finally:
+        progress.close()
+        wall_s = time.monotonic() - start
+        reason = "" if failure is None else (str(failure) or type(failure).__name__)
+        writer.close({
+            "complete": "true" if failure is None else "false",
+            "reason": reason,
+            "steps": str(steps),
+            "n_steps": str(spec.n_steps),
+            "wall_s": f"{wall_s:.3f}",
+        })
+    outcome = RunOutcome(spec.bag_path, failure is None, reason, steps, spec.n_steps, wall_s, steps * period_s)
+    if failure is not None:
+        raise RunFailed(outcome) from failure
+    return outcome

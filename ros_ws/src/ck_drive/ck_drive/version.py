@@ -1,0 +1,3 @@
+"""Version of the ckdrive emulator."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,24 @@
+"""Shared fixtures: a ROS domain of its own for every test session, bag folders in tmp."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from ck_drive.domains import DomainLease
+
+
+@pytest.fixture(scope="session", autouse=True)
+def own_ros_domain():
+    """Every test run talks in a domain nobody else holds, on this host only."""
+    lease = DomainLease()
+    old = {k: os.environ.get(k) for k in lease.env()}
+    os.environ.update(lease.env())
+    yield lease.domain_id
+    for k, v in old.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+    lease.release()

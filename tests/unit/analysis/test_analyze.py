@@ -1,0 +1,185 @@
+"""analyze_bag / analyze_data on a synthetic run with known metrics, complete and cut short."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from ck_analysis.analyze import analyze_bag, analyze_data, format_summary, write_plots
+from ck_analysis.iso230_2 import linear_cycle
+from ck_contract.derived import derive
+from ck_contract.errors import BagError, CkDriveError, ScenarioError
+from ck_plant_pkg.lumped import static_stiffness_N_per_m
+
+from .synthetic import CUT_N, LOST_MOTION_FRACTION, PERIOD_S, UM, fake_bag, params, run_arrays, write_mcap
+
+
+def expected_rms_um() -> float:
+    a = run_arrays()
+    return float(np.sqrt(np.mean((a["carriage_m"] + a["elastic_m"] - a["reference_m"]) ** 2)) / UM)
+
+
+def check_known_metrics(result: dict) -> None:
+    p = params()
+    tracking = result["tracking"]
+    assert tracking["max_abs_error_um"] == pytest.approx(8.0)
+    assert tracking["rms_error_um"] == pytest.approx(expected_rms_um())
+    assert tracking["servo_max_abs_error_um"] == pytest.approx(7.0)
+    assert tracking["peak_force_kN"] == pytest.approx(20.0)
+    reversal = result["reversal"]
+    assert reversal["reversals"] == 1.0
+    assert reversal["max_error_um"] == pytest.approx(5.0)
+    assert reversal["mean_error_um"] == pytest.approx(5.0)
+    assert "three_sigma_um" not in reversal  # one reversal: no sample standard deviation
+    assert reversal["clearance_elimination_pct"] == pytest.approx(100 * (1 - LOST_MOTION_FRACTION))
+    assert reversal["lost_motion_max_um"] == pytest.approx(LOST_MOTION_FRACTION * derive(p).total_backlash_m / UM)
+    disturbance = result["disturbance"]
+    assert disturbance["max_error_um"] == pytest.approx(8.0)
+    assert disturbance["std_error_um"] == pytest.approx(6.0 * math.sqrt(0.1 * 0.9))
+    assert disturbance["std_error_before_um"] == pytest.approx(0.0, abs=1e-9)
+    assert disturbance["recovery_time_s"] == pytest.approx(0.05)
+    assert disturbance["rejection_ratio"] == pytest.approx(CUT_N / static_stiffness_N_per_m(p) / (6 * UM))
+    assert disturbance["observer_residual_pct"] == pytest.approx(0.0, abs=1e-9)
+    preload = result["preload"]
+    assert preload == pytest.approx({"engaged_s": 0.0, "min_kN": 8.0, "mean_kN": 8.0, "max_kN": 8.0,
+                                     "command_min_kN": 8.0, "command_max_kN": 8.0})
+
+
+def test_synthetic_run_gives_the_known_metrics():
+    result = analyze_data(fake_bag(), "synthetic.mcap")
+    check_known_metrics(result)
+    assert result["disturbance"]["recovery_after_removal_s"] == 0.0
+    assert result["steps"] == 3000 and result["complete"] and not result["truncated"]
+    assert (result["scenario"], result["drive"], result["executor"]) == ("synthetic", "dual", "direct")
+    assert "iso230_2" not in result
+    json.dumps(result, allow_nan=False)
+
+
+def test_a_run_cut_short_is_analysed_up_to_its_last_step_and_says_so():
+    a = {k: v[:2200] for k, v in run_arrays().items()}
+    bag = fake_bag(a, complete=False)
+    bag.truncated, bag.problem = True, "bag ends before its footer"
+    result = analyze_data(bag, "cut.mcap")
+    assert result["truncated"] and result["steps"] == 2200 and not result["complete"]
+    assert result["disturbance"]["recovery_time_s"] == pytest.approx(0.05)
+    assert "recovery_after_removal_s" not in result["disturbance"]
+    notes = " ".join(result["notes"])
+    assert "incomplete" in notes and "cut at 2.2 s" in notes and "recovery_after_removal_s" in notes
+    json.dumps(result, allow_nan=False)
+
+
+def test_groups_the_recording_cannot_support_are_noted_not_raised():
+    a = {k: v[:900] for k, v in run_arrays().items()}  # before the reversal and the cut
+    result = analyze_data(fake_bag(a), "short.mcap")
+    assert "reversal" not in result and "disturbance" not in result
+    notes = " ".join(result["notes"])
+    assert "reversal: not computed" in notes and "disturbance: not computed" in notes
+    assert result["tracking"]["max_abs_error_um"] == pytest.approx(2.0)
+
+
+def with_tool(a: dict, reference_m: np.ndarray, tool_m: np.ndarray) -> dict:
+    """``a`` with the reference at standstill and the given tool position."""
+    return a | {"reference_m": reference_m, "velocity_m_s": np.zeros_like(reference_m),
+                "carriage_m": tool_m - a["elastic_m"]}
+
+
+def test_step_section_adds_settling_overshoot_and_steady_state():
+    # Reference 0 -> 100 µm at 0.1 s; tool 2 µm above it before, then 2 µm + 100 µm (1 - exp(-t'/5 ms)):
+    # 2 % band (2 µm) reached once 100 exp(-t'/tau) <= 2, t' >= tau ln 50 = 19.6 ms -> the 20 ms sample.
+    a = run_arrays()
+    t = a["time_s"]
+    after = np.clip(t - 0.1, 0.0, None)
+    tool = 2 * UM + np.where(t >= 0.1, 100 * UM * (1 - np.exp(-after / 0.005)), 0.0)
+    analysis = {"groups": ["tracking"], "step": {"time_s": 0.1, "amplitude_m": 100 * UM}}
+    tracking = analyze_data(fake_bag(with_tool(a, np.where(t >= 0.1, 100 * UM, 0.0), tool), analysis=analysis),
+                            "step.mcap")["tracking"]
+    assert tracking["settling_time_ms"] == pytest.approx(20.0)
+    assert tracking["overshoot_pct"] == 0.0
+    assert tracking["steady_state_error_um"] == pytest.approx(2.0)
+
+
+def test_sine_section_adds_the_thd_of_the_error():
+    # Error 3 sin(w t) + 0.6 sin(2 w t) + 0.8 cos(3 w t) µm from 1 s, f0 = 2 Hz: THD = 100 / 3 %.
+    a = run_arrays()
+    t = a["time_s"]
+    w = 2 * math.pi * 2.0
+    reference = 1e-3 * np.sin(w * t)
+    error = (3 * np.sin(w * t) + 0.6 * np.sin(2 * w * t) + 0.8 * np.cos(3 * w * t)) * UM
+    analysis = {"groups": ["tracking"], "sine": {"freq_Hz": 2.0, "start_s": 1.0}}
+    tracking = analyze_data(fake_bag(with_tool(a, reference, reference + error), analysis=analysis),
+                            "sine.mcap")["tracking"]
+    assert tracking["thd_pct"] == pytest.approx(100 / 3, rel=1e-6)
+    assert tracking["thd_n_pct"] == pytest.approx(100 / 3, rel=1e-6)
+
+
+def test_iso230_2_group_reproduces_the_hand_worked_example():
+    # Same deviations as test_iso230_2: target 0.1 m up [1, 2, 3] µm, down [-1, 0, 1] µm;
+    # target 0.3 m up [4, 6, 8] µm, down [2, 3, 4] µm -> A = 12 µm, R = 9 µm.
+    deviations_um = {(0, "up"): [1, 2, 3], (0, "down"): [-1, 0, 1], (1, "up"): [4, 6, 8], (1, "down"): [2, 3, 4]}
+    targets = [0.1, 0.3]
+    cycle = linear_cycle(targets, lambda d: 0.1, from_m=0.0, runs=3, dwell_s=0.2, measure_s=0.1)
+    a = run_arrays(cycle.duration_s + 0.5)
+    tool = np.zeros_like(a["time_s"])
+    for spec in cycle.measurements:
+        window = (a["time_s"] >= spec["start_s"] - 0.05) & (a["time_s"] < spec["end_s"])
+        tool[window] = targets[spec["target"]] + deviations_um[(spec["target"], spec["direction"])][spec["run"]] * UM
+    a["carriage_m"] = tool - a["elastic_m"]
+    analysis = {"groups": ["iso230_2"], "iso230_2": {"targets_m": targets, "measurements": cycle.measurements}}
+    result = analyze_data(fake_bag(a, analysis=analysis), "iso.mcap")
+    assert result["iso230_2"]["accuracy_A_um"] == pytest.approx(12.0)
+    assert result["iso230_2"]["repeatability_R_um"] == pytest.approx(9.0)
+    assert result["iso230_2"]["runs"] == 3.0
+    assert [row["target_m"] for row in result["iso230_2_targets"]] == targets
+    json.dumps(result, allow_nan=False)
+
+
+@pytest.mark.parametrize("analysis", [{"groups": ["speed"]}, {"groups": "tracking"},
+                                      {"groups": ["disturbance"], "disturbance": {"start_s": "5"}}])
+def test_bad_analysis_spec_is_a_scenario_error(analysis):
+    with pytest.raises(ScenarioError):
+        analyze_data(fake_bag(analysis=analysis), "x.mcap")
+
+
+def test_summary_shows_errors_and_preload_range():
+    text = format_summary(analyze_data(fake_bag(), "synthetic.mcap"))
+    assert "max_abs_error_um" in text and "rms_error_um" in text
+    assert "preload  8.00 .. 8.00 kN measured, 8.00 .. 8.00 kN commanded" in text
+
+
+def test_plots_are_written_as_png(tmp_path):
+    bag = fake_bag()
+    paths = write_plots(bag, analyze_data(bag, "synthetic.mcap"), tmp_path / "plots")
+    assert [p.name for p in paths] == ["synthetic_position.png", "synthetic_error.png", "synthetic_forces.png"]
+    assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)
+
+
+def test_mcap_round_trip_through_the_writer_and_reader(tmp_path):
+    path = write_mcap(tmp_path / "synthetic.mcap")
+    result = analyze_bag(path)
+    check_known_metrics(result)
+    assert result["bag"] == str(path) and not result["truncated"] and result["complete"]
+    assert result["steps"] == 3000
+    json.dumps(result, allow_nan=False)
+
+
+def test_mcap_cut_short_is_read_as_truncated_and_analysed(tmp_path):
+    path = write_mcap(tmp_path / "synthetic.mcap")
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
+    result = analyze_bag(cut)
+    assert result["truncated"] and result["problem"]
+    assert 0 < result["steps"] < 3000
+    assert result["tracking"]["max_abs_error_um"] >= 2.0
+    assert result["steps"] * PERIOD_S <= 3.0
+
+
+def test_missing_or_foreign_file_raises_only_drive_errors(tmp_path):
+    with pytest.raises(BagError):
+        analyze_bag(tmp_path / "none.mcap")
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    with pytest.raises(CkDriveError):
+        analyze_bag(junk)

@@ -1,0 +1,97 @@
+"""Bad input is refused before any node starts, with a message naming it; no bag is left."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from ck_drive.cli import main
+
+GOOD_YAML = "/**:\n  ros__parameters:\n    carriage:\n      mass_kg: 12000.0\n"
+
+
+def _yaml(tmp_path: Path, body: str, name: str = "p.yaml") -> str:
+    path = tmp_path / name
+    path.write_text(body, encoding="utf-8")
+    return str(path)
+
+
+def _params(tmp_path: Path, group: str, name: str, value: str) -> str:
+    return _yaml(tmp_path, f"/**:\n  ros__parameters:\n    {group}:\n      {name}: {value}\n")
+
+
+CASES = [
+    # (id, extra argv builder, text that must appear in the error)
+    ("zero mass", lambda d: ["--set", "carriage.mass_kg=0"], "carriage.mass_kg"),
+    ("negative mass", lambda d: ["--set", "carriage.mass_kg=-5"], "carriage.mass_kg"),
+    ("negative inertia", lambda d: ["--set", "motor.inertia_kgm2=-0.01"], "motor.inertia_kgm2"),
+    ("zero reducer stiffness", lambda d: ["--set", "reducer.stiffness_Nm_per_rad=0"], "reducer.stiffness_Nm_per_rad"),
+    ("negative mesh stiffness", lambda d: ["--set", "gear.single_pair_stiffness_N_per_mm_um=-1"],
+     "gear.single_pair_stiffness_N_per_mm_um"),
+    ("negative backlash", lambda d: ["--set", "gear.backlash_m=-0.0001"], "gear.backlash_m"),
+    ("negative reducer backlash", lambda d: ["--set", "reducer.backlash_arcmin=-1"], "reducer.backlash_arcmin"),
+    ("period too long for stiffness", lambda d: ["--set", "control.period_s=0.005", "--set", "plant.substeps=1"],
+     "control.period_s"),
+    ("preload beyond motors", lambda d: ["--set", "slave.preload_fixed_N=500000"], "slave.preload_fixed_N"),
+    ("preload floor beyond motors", lambda d: ["--set", "slave.preload_min_N=900000"], "slave.preload_min_N"),
+    ("unknown parameter", lambda d: ["--set", "carriage.mass=100"], "carriage.mass"),
+    ("wrong type (string for float)", lambda d: ["--set", "carriage.mass_kg=heavy"], "carriage.mass_kg"),
+    ("wrong type (float for int)", lambda d: ["--set", "plant.substeps=2.5"], "plant.substeps"),
+    ("wrong type (bool for float)", lambda d: ["--set", "friction.mu=true"], "friction.mu"),
+    ("bad choice", lambda d: ["--set", "slave.preload_mode=sometimes"], "slave.preload_mode"),
+    ("efficiency above 1", lambda d: ["--set", "reducer.efficiency=1.2"], "reducer.efficiency"),
+    ("NaN value", lambda d: ["--set", "carriage.mass_kg=.nan"], "carriage.mass_kg"),
+    ("missing parameter file", lambda d: ["--params", str(d / "nope.yaml")], "nope.yaml"),
+    ("malformed YAML", lambda d: ["--params", _yaml(d, "/**:\n  ros__parameters: [unclosed\n")], "not valid YAML"),
+    ("YAML without ros__parameters", lambda d: ["--params", _yaml(d, "plant:\n  mass: 3\n")], "ros__parameters"),
+    ("unknown name in file", lambda d: ["--params", _params(d, "carriage", "weight_kg", "1.0")], "carriage.weight_kg"),
+    ("unknown executor", lambda d: ["--executor", "threads"], "threads"),
+    ("unknown drive", lambda d: ["--drive", "triple"], "triple"),
+    ("unknown scenario", lambda d: ["warp_speed"], "warp_speed"),
+    ("unwritable bag folder", lambda d: ["--bag", str(d / "ro" / "x.mcap")], "not writable"),
+    ("missing bag folder", lambda d: ["--bag", str(d / "missing" / "x.mcap")], "does not exist"),
+    ("bag path not .mcap", lambda d: ["--bag", str(d / "x.bag")], ".mcap"),
+    ("scenario file not JSON", lambda d: ["--scenario-file", _yaml(d, "{not json", "s.json")], "JSON"),
+    ("force table with gaps", lambda d: ["--scenario-file", _gappy_table_scenario(d)], "forces.csv"),
+]
+
+
+def _gappy_table_scenario(d: Path) -> str:
+    table = d / "forces.csv"
+    table.write_text("time_s,force_N\n0.0,0\n0.1,\n0.2,1000\n", encoding="utf-8")
+    scenario = {"name": "table", "duration_s": 0.2, "trajectory": {"kind": "step", "at_s": 0.1, "from_m": 0.0,
+                "to_m": 1e-5}, "force": {"kind": "table", "path": str(table)}}
+    path = d / "table.json"
+    path.write_text(json.dumps(scenario), encoding="utf-8")
+    return str(path)
+
+
+@pytest.mark.parametrize(("case", "argv", "expect"), CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_before_anything_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, case: str, argv, expect: str
+) -> None:
+    bags = tmp_path / "bags"
+    bags.mkdir()
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
+    monkeypatch.setenv("CKDRIVE_BAGS", str(bags))
+    extra = argv(tmp_path)
+    scenario = [] if extra and not extra[0].startswith("-") else ["step"]
+    if os.geteuid() == 0 and case == "unwritable bag folder":
+        # root may write anywhere: make the folder a file's child instead, which nobody can write.
+        (tmp_path / "ro_file").write_text("", encoding="utf-8")
+        extra = ["--bag", str(tmp_path / "ro_file" / "x.mcap")]
+        expect = "does not exist"
+    code = main(["run", *scenario, "--no-progress", *extra])
+    err = capsys.readouterr().err
+    assert code != 0
+    assert err.startswith("error: "), err
+    assert expect in err, err
+    assert "Traceback" not in err
+    assert list(bags.iterdir()) == [], "a refused run must not leave a bag"
+    assert not list(tmp_path.rglob("*.mcap*"))
