@@ -26,6 +26,7 @@ class DobNode(LockstepNode):
         """Publish the estimate of step k."""
         state = inputs[t.PLANT_STATE]
         estimate_N = self.stage.step(
+            state.position[PLANT_INDEX[t.CARRIAGE_SCALE]],
             state.velocity[PLANT_INDEX[t.MASTER_MOTOR]],
             _effort(inputs[t.MASTER_TORQUE]),
             _effort(inputs[t.SLAVE_TORQUE]),

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ck_contract.derived import derive
+from ck_contract.derived import derive, initial_preload_N
 from ck_contract.params import Value
 from ck_master_ctrl_pkg.trajectory import RefSample
 
@@ -50,11 +50,14 @@ class MasterController:
         self._accel_ff_Nm_per_m_s2 = float(params["master.accel_ff"]) * d.total_mass_kg * r_m / ratio
         self._dob_Nm_per_N = -r_m / ratio if params["master.dob_compensation"] else 0.0
         self._torque_limit_Nm = float(params["motor.torque_limit_Nm"])
+        # Bumpless start: the speed integral holds the torque that balances the initial preload.
+        self._initial_integral_rad_s = initial_preload_N(params) * r_m / ratio / self._kv_Nms_per_rad
         self.reset()
 
     def reset(self) -> None:
-        """Clear the speed integral and the saturation flag (state at step 0)."""
-        self._integral_rad_s = 0.0
+        """Return to the state at step 0: the speed integral holds the preload's holding torque
+        ``F_p r / i`` (so the run starts at rest), the saturation flag is clear."""
+        self._integral_rad_s = self._initial_integral_rad_s
         self.saturated = False
 
     def step(

@@ -10,7 +10,9 @@ Kinds and their fields:
 
 - ``constant``: ``force_N``;
 - ``step``: ``time_s``, ``force_N`` (0 before ``time_s``);
-- ``window``: ``start_s``, ``end_s``, ``force_N`` (``force_N`` on ``[start_s, end_s)``, else 0);
+- ``window``: ``start_s``, ``end_s``, ``force_N``, optional ``ramp_s`` (>= 0, default 0): ``force_N``
+  on ``[start_s, end_s)``, else 0; with ``ramp_s > 0`` a trapezoid inside the window, rising
+  linearly over the first ``ramp_s`` and falling over the last ``ramp_s``;
 - ``ramp``: ``start_s``, ``end_s``, ``from_N``, ``to_N`` (linear in between, held outside);
 - ``sinusoid``: ``mean_N``, ``amplitude_N``, ``freq_Hz``, ``phase_rad``
   (``mean + amplitude sin(2 pi freq t + phase)``);
@@ -60,14 +62,20 @@ class Step:
 
 @dataclass(frozen=True)
 class Window:
-    """``force_N`` on ``[start_s, end_s)``, 0 outside (N)."""
+    """``force_N`` on ``[start_s, end_s)``, 0 outside (N), with linear edges ``ramp_s`` long inside."""
 
     start_s: float
     end_s: float
     force_N: float
+    ramp_s: float = 0.0
 
     def __call__(self, t_s: float) -> float:
-        return self.force_N if self.start_s <= t_s < self.end_s else 0.0
+        if not self.start_s <= t_s < self.end_s:
+            return 0.0
+        if self.ramp_s == 0.0:
+            return self.force_N
+        share = min((t_s - self.start_s) / self.ramp_s, (self.end_s - t_s) / self.ramp_s, 1.0)
+        return self.force_N * share
 
 
 @dataclass(frozen=True)
@@ -162,7 +170,11 @@ def _step(spec: Mapping[str, Any]) -> Step:
 
 
 def _window(spec: Mapping[str, Any]) -> Window:
-    return Window(*_interval(spec), _number(spec, "force_N"))
+    start_s, end_s = _interval(spec)
+    ramp_s = _number(spec, "ramp_s") if "ramp_s" in spec else 0.0
+    if not 0.0 <= ramp_s <= 0.5 * (end_s - start_s):
+        raise _fail("ramp_s", spec["ramp_s"], f"a number in [0, (end_s - start_s) / 2 = {0.5 * (end_s - start_s):g}]")
+    return Window(start_s, end_s, _number(spec, "force_N"), ramp_s)
 
 
 def _ramp(spec: Mapping[str, Any]) -> Ramp:
@@ -189,12 +201,12 @@ def _table(spec: Mapping[str, Any]) -> Table:
 SHAPES: dict[str, tuple[tuple[str, ...], Callable[[Mapping[str, Any]], Callable[[float], float]]]] = {
     "constant": (("force_N",), _constant),
     "step": (("time_s", "force_N"), _step),
-    "window": (("start_s", "end_s", "force_N"), _window),
+    "window": (("start_s", "end_s", "force_N", "ramp_s"), _window),
     "ramp": (("start_s", "end_s", "from_N", "to_N"), _ramp),
     "sinusoid": (("mean_N", "amplitude_N", "freq_Hz", "phase_rad"), _sinusoid),
     "table": (("path",), _table),
 }
-"""Fields and constructor of each profile kind."""
+"""Fields (required, or optional where the kind says so) and constructor of each profile kind."""
 
 
 def read_force_table(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -101,6 +101,12 @@ class DrivePlant:
                 "(a single drive has no slave to preload against)"
             )
         p = self._p
+        limit_N = p[dyn.P_TORQUE_LIMIT_NM] / p[dyn.P_LEVER_M_PER_RAD]
+        if master_preload_N > limit_N:
+            raise ValueError(
+                f"master_preload_N = {master_preload_N!r} needs more than motor.torque_limit_Nm to hold; "
+                f"allowed: <= {limit_N:.0f} N"
+            )
         y = self.state
         y[:] = 0.0
         y[dyn.Y_X] = x0_m

@@ -30,10 +30,13 @@ from .conftest import ParamsFactory
 
 # Cascade gains for the rigid test axis (reflected inertia M_tot r² / i² ≈ 0.038 kg m²): a speed
 # loop crossing near 500 rad/s and a position loop well below it.
+# The rigid test axis has no slave: no preload, so the master starts from zero torque.
+NO_PRELOAD = {"slave.preload_mode": "adaptive", "slave.preload_min_N": 0.0}
 CASCADE = {
     "master.speed_gain_Nms_per_rad": 20.0,
     "master.speed_integral_time_s": 0.01,
     "master.position_gain_per_s": 150.0,
+    **NO_PRELOAD,
 }
 PID = {"control.drive": "single", "baseline.kp_N_per_m": 2.0e8, "baseline.ki_N_per_m_s": 4.0e9,
        "baseline.kd_Ns_per_m": 1.5e6, "baseline.derivative_filter_Hz": 300.0}
@@ -248,8 +251,8 @@ def test_dob_compensation_cancels_a_constant_external_force(make_params: ParamsF
         run = run_master(params, step_spec(0.0), 0.5, force=cut)
         errors[compensate] = run.error_m[-1]
         assert run.estimate_N[-1] == pytest.approx(force_N, rel=1e-6)
-    d = derive(make_params())
-    static_m = -force_N * (d.pitch_radius_m / float(make_params()["reducer.ratio"])) ** 2 / (20.0 * 150.0)
+    d = derive(make_params(NO_PRELOAD))
+    static_m = -force_N * (d.pitch_radius_m / float(make_params(NO_PRELOAD)["reducer.ratio"])) ** 2 / (20.0 * 150.0)
     assert errors[False] == pytest.approx(static_m, rel=0.1)
     assert abs(errors[True]) < 0.01 * abs(errors[False])
 
@@ -311,3 +314,12 @@ def test_baseline_reset_clears_the_state(make_params: ParamsFactory) -> None:
     pid.reset()
     assert not pid.saturated
     assert pid.step(RefSample(0.0, 0.0, 0.0), 0.0) == 0.0
+
+
+def test_master_starts_holding_the_preload(make_params: ParamsFactory) -> None:
+    """Bumpless start: at rest, on target, the first command is the preload's holding torque."""
+    params = make_params({"slave.preload_mode": "fixed", "slave.preload_fixed_N": 6000.0,
+                          "master.dob_compensation": False})
+    d = derive(params)
+    torque_Nm = MasterController(params).step(RefSample(0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+    assert torque_Nm == pytest.approx(6000.0 * d.pitch_radius_m / float(params["reducer.ratio"]), rel=1e-12)

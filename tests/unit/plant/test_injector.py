@@ -32,6 +32,12 @@ def test_window_of_the_paper():
     assert forces(spec, [4.999, 5.0, 6.0, 6.999, 7.0, 8.0]) == [0.0, -50000.0, -50000.0, -50000.0, 0.0, 0.0]
 
 
+def test_window_with_ramped_edges():
+    spec = {"kind": "window", "start_s": 5.0, "end_s": 7.0, "force_N": 50000.0, "ramp_s": 0.02}
+    times = [4.99, 5.0, 5.005, 5.01, 5.02, 6.0, 6.99, 6.995, 7.0]
+    assert forces(spec, times) == pytest.approx([0, 0, 12500, 25000, 50000, 50000, 25000, 12500, 0], abs=1e-6)
+
+
 def test_ramp():
     spec = {"kind": "ramp", "start_s": 1.0, "end_s": 3.0, "from_N": -1000.0, "to_N": -5000.0}
     assert forces(spec, [0.0, 1.0, 1.5, 2.0, 3.0, 4.0]) == pytest.approx([-1000, -1000, -2000, -3000, -5000, -5000])
@@ -123,6 +129,8 @@ def test_no_noise_by_default():
         ({"kind": "constant", "force_N": math.inf}, "'force_N'"),
         ({"kind": "constant", "force_N": 1.0, "forse_N": 2.0}, "'forse_N'"),
         ({"kind": "window", "start_s": 7, "end_s": 5, "force_N": 1.0}, "'end_s'"),
+        ({"kind": "window", "start_s": 5, "end_s": 7, "force_N": 1.0, "ramp_s": 1.5}, "'ramp_s'"),
+        ({"kind": "window", "start_s": 5, "end_s": 7, "force_N": 1.0, "ramp_s": -0.1}, "'ramp_s'"),
         ({"kind": "ramp", "start_s": 1, "end_s": 1, "from_N": 0, "to_N": 1}, "'end_s'"),
         ({"kind": "sinusoid", "mean_N": 0, "amplitude_N": 1, "freq_Hz": -1, "phase_rad": 0}, "'freq_Hz'"),
         ({"kind": "constant", "force_N": 1.0, "noise_std_N": -1.0}, "'noise_std_N'"),

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from ck_contract.derived import derive
 from ck_contract.errors import SimulationDiverged
 from ck_plant_pkg import dynamics as dyn
 from ck_plant_pkg.error_sources import quantise_m, thermal_error_m
@@ -47,6 +48,48 @@ def test_reset_is_a_preloaded_equilibrium(make_plant):
     assert abs(end.master_speed_rad_s) < 1e-8 and abs(end.slave_speed_rad_s) < 1e-8
     assert end.master_mesh_force_N == pytest.approx(start.master_mesh_force_N, rel=1e-9)
     assert end.slave_mesh_force_N == pytest.approx(start.slave_mesh_force_N, rel=1e-9)
+
+
+def test_mesh_forces_act_and_react(make_plant):
+    # Lossless: M v' + (J / (r/i)) (omega_m' + omega_s') = (tau_m + tau_s) / (r/i) in any state,
+    # contact open or closed: the mesh force on the carriage is the reaction on the pinions.
+    plant = make_plant(CONSERVATIVE)
+    p = plant.parameters
+    lever = p[dyn.P_LEVER_M_PER_RAD]
+    rng = np.random.default_rng(5)
+    dydt = np.zeros(dyn.N_STATES)
+    for _ in range(50):
+        y = rng.normal(size=dyn.N_STATES) * [1e-3, 1.0, 1e-3, 1.0, 1e-6, 1e-3, 10.0, 1.0, 10.0, 1.0]
+        y[dyn.Y_THETA_M] += 0.1  # master well into contact on its + flank, slave on its - flank
+        y[dyn.Y_THETA_S] -= 0.1
+        dyn.derivatives(y, 0.0, 0.0, 0.0, p, dydt)
+        momentum_rate = p[dyn.P_CARRIAGE_MASS_KG] * dydt[dyn.Y_V]
+        momentum_rate += p[dyn.P_MOTOR_INERTIA_KGM2] / lever * (dydt[dyn.Y_OMEGA_M] + dydt[dyn.Y_OMEGA_S])
+        assert momentum_rate == pytest.approx((y[dyn.Y_TAU_M] + y[dyn.Y_TAU_S]) / lever, rel=1e-9)
+
+
+def test_positive_torque_drives_plus_x(make_params, make_plant):
+    overrides = dict(CONSERVATIVE, **{"reducer.damping_ratio": 0.1})
+    plant = make_plant(overrides)
+    plant.reset(0.0, PRELOAD_N)
+    master_Nm, slave_Nm = plant.state[dyn.Y_TAU_M] + 10.0, plant.state[dyn.Y_TAU_S] + 10.0
+    for k in range(500):
+        plant.advance(master_Nm, slave_Nm, 0.0, k)
+    out = plant.outputs(500)
+    lever = plant.parameters[dyn.P_LEVER_M_PER_RAD]
+    total_mass_kg = derive(make_params(overrides)).total_mass_kg  # carriage + two reflected motors
+    accel_m_s2 = 2 * 10.0 / lever / total_mass_kg  # 0.835 m/s^2
+    assert out.carriage_velocity_m_s == pytest.approx(accel_m_s2 * 0.5, rel=1e-2)  # servo lag ~0.4 ms
+    assert out.carriage_position_m > 0.0
+    assert out.master_speed_rad_s == pytest.approx(out.carriage_velocity_m_s / lever, rel=1e-2)
+
+
+def test_reset_refuses_an_unholdable_preload(make_plant):
+    plant = make_plant()
+    with pytest.raises(ValueError, match="torque_limit"):
+        plant.reset(0.0, 1e6)
+    with pytest.raises(ValueError, match=">= 0"):
+        plant.reset(0.0, -1.0)
 
 
 def carriage_accel_m_s2(plant, x_m: float, cutting_force_N: float) -> float:

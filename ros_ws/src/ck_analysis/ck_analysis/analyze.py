@@ -384,16 +384,18 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     tool_m = m.tool_position_m(s.carriage_m, s.elastic_m)
     figures: list[tuple[str, Figure]] = []
 
-    fig = Figure(figsize=(9, 4), layout="constrained")
-    ax = fig.add_subplot()
+    def figure() -> tuple[Figure, Any]:
+        fig = Figure(figsize=(9, 4), layout="constrained")
+        return fig, fig.add_subplot()
+
+    fig, ax = figure()
     ax.plot(s.time_s, s.reference_m * 1e3, label="reference")
     ax.plot(s.time_s, tool_m * 1e3, "--", label="tool position")
     ax.set(xlabel="time (s)", ylabel="position (mm)", title=f"Position, {title}")
     ax.legend()
     figures.append(("position", fig))
 
-    fig = Figure(figsize=(9, 4), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = figure()
     tracking = result.get("tracking", {})
     ax.plot(s.time_s, m.positioning_error_m(tool_m, s.reference_m) * m.UM_PER_M,
             label=f"tool error (max {tracking.get('max_abs_error_um', math.nan):.1f} µm, "
@@ -410,8 +412,7 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     ax.legend()
     figures.append(("error", fig))
 
-    fig = Figure(figsize=(9, 4), layout="constrained")
-    ax = fig.add_subplot()
+    fig, ax = figure()
     forces = (
         ("master mesh force", s.master_mesh_force_N),
         ("slave mesh force", s.slave_mesh_force_N),
@@ -423,7 +424,8 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     for label, force in forces:
         if force is not None:
             ax.plot(s.time_s, force * m.KN_PER_N, label=label)
-    ax.set(xlabel="time (s)", ylabel="force on the carriage, +x (kN)", title=f"Forces, {title}")
+    ax.set(xlabel="time (s)", ylabel="force (kN): on the carriage along +x; preload as magnitude",
+           title=f"Forces, {title}")
     ax.legend()
     figures.append(("forces", fig))
 

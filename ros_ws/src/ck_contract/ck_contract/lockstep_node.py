@@ -27,6 +27,8 @@ from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, stamp_ns, step_of
 
 READY_TOPIC = "lockstep/ready"
+HOUSEKEEPING_S = 0.05
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 
 
 class NodeFailure(CkDriveError):
@@ -78,6 +80,7 @@ class LockstepNode(Node):
         self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
         self._announced = False
         self._waiting_since = time.monotonic()
+        self._last_housekeeping = 0.0
 
     # -- start barrier -------------------------------------------------------------------
     def matched(self) -> bool:
@@ -148,6 +151,34 @@ class LockstepNode(Node):
         for pub in self._pubs.values():
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
+    def housekeeping(self) -> None:
+        """Barrier, start, timeout and intruder checks; at most every HOUSEKEEPING_S of wall time."""
+        now = time.monotonic()
+        if now - self._last_housekeeping < HOUSEKEEPING_S:
+            return
+        self._last_housekeeping = now
+        self.announce_when_matched()
+        self.on_idle()
+        self.check_timeout()
+        self.check_intruders()
+
+    def check_intruders(self) -> None:
+        """Raise :class:`NodeFailure` when a node other than the contract's publisher writes
+        to one of this node's lockstep inputs (its messages would corrupt the run)."""
+        for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True):
+            expected = wiring.publisher_of(name)
+            for info in self.get_publishers_info_by_topic(sub.topic_name):
+                if info.node_name == UNKNOWN_NODE_NAME:
+                    continue  # discovery has not yet told whose endpoint this is
+                if info.node_name != expected or info.node_namespace != self.get_namespace():
+                    who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+                    self.failure = NodeFailure(
+                        self.role,
+                        f"foreign publisher {who!r} on lockstep topic {sub.topic_name!r} "
+                        f"(only {expected!r} may publish there); the run stops instead of integrating its messages",
+                    )
+                    raise self.failure
+
     # -- publishing ----------------------------------------------------------------------
     def stamp_ns(self, k: int) -> int:
         """Stamp of step ``k``."""
@@ -184,10 +215,8 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
         executor = EventsExecutor()
         executor.add_node(node)
         while not node.done:
-            executor.spin_once(timeout_sec=0.05)
-            node.announce_when_matched()
-            node.on_idle()
-            node.check_timeout()
+            executor.spin_once(timeout_sec=HOUSEKEEPING_S)
+            node.housekeeping()
         # Let the last messages reach their readers before the process goes away.
         node.flush()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -114,6 +114,7 @@ SCHEMA: dict[str, Spec] = {
     "slave.preload_rate_N_per_s": _pos(1e9),
     "dob.cutoff_Hz": _pos(1e4),
     "dob.nominal_mass_scale": Spec(float, 0.1, 10.0),
+    "dob.velocity_source": Spec(str, choices=("scale", "motor")),
     "baseline.kp_N_per_m": _pos(1e13),
     "baseline.ki_N_per_m_s": _nonneg(1e15),
     "baseline.kd_Ns_per_m": _nonneg(1e12),

@@ -18,10 +18,14 @@ from typing import Any
 SCENARIO_NAMES = ("step", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2")
 DEFAULT_SCENARIO = "reversal_disturbance"
 RAPID_M_S = 0.2  # 12 m/min
-FEED_M_S = 0.05  # 3 m/min
-ACCEL_M_S2 = 1.0
-JERK_M_S3 = 20.0
+FEED_M_S = 0.5 / 60.0  # 0.5 m/min: a heavy-turning feed (about 1 mm/rev at 8 rpm on a 2.5 m swing)
+# The preload must exceed the carriage's acceleration force (REFERENCE §4): 10 t at 0.3 m/s² is
+# 3 kN against the 5 kN preload floor, so neither pinion leaves its flank while accelerating.
+ACCEL_M_S2 = 0.3
+JERK_M_S3 = 5.0
 DESIGN_THRUST_N = 50_000.0
+# The master pushes on the +x flank: loads are taken pushing +x, so a cut is made feeding +x and
+# its feed force on the carriage is -x (negative), resisting the feed.
 
 Scenario = dict[str, Any]
 
@@ -124,14 +128,16 @@ def _builtin(name: str) -> Scenario:
     if name == "reversal_disturbance":
         return {
             "name": "reversal_disturbance",
-            "summary": "3 m/min feed with reversals near 2 s and 8 s, 50 kN cutting force during 5-7 s "
+            "summary": "0.5 m/min feed with reversals near 2 s and 8 s, 50 kN cutting force during 5-7 s "
                        "(paper Tables 4-5, Figs. 7-8)",
             "duration_s": 10.0,
-            "trajectory": _moves(0.0, [{"to_m": 0.1, "dwell_s": 0.0}, {"to_m": -0.2, "dwell_s": 0.0},
-                                       {"to_m": -0.1, "dwell_s": 10.0}], FEED_M_S),
-            # The carriage moves -x during 5-7 s; the cutting force resists it (+x), ramped in 20 ms.
-            "force": {"kind": "window", "start_s": 5.0, "end_s": 7.0, "force_N": DESIGN_THRUST_N,
-                      "ramp_s": 0.02},
+            "trajectory": _moves(0.0, [{"to_m": -2.0 * FEED_M_S, "dwell_s": 0.0},
+                                       {"to_m": 4.0 * FEED_M_S, "dwell_s": 0.0},
+                                       {"to_m": 2.0 * FEED_M_S, "dwell_s": 10.0}], FEED_M_S),
+            # The carriage feeds +x during 5-7 s; the cutting force resists it (-x). It builds up
+            # over 0.1 s as the tool enters the cut.
+            "force": {"kind": "window", "start_s": 5.0, "end_s": 7.0, "force_N": -DESIGN_THRUST_N,
+                      "ramp_s": 0.1},
             "overrides": {},
             "analysis": {"groups": ["tracking", "reversal", "disturbance", "preload"],
                          "disturbance": {"start_s": 5.0, "end_s": 7.0}},
@@ -139,21 +145,22 @@ def _builtin(name: str) -> Scenario:
     if name == "accuracy_10s":
         return {
             "name": "accuracy_10s",
-            "summary": "10 s heavy-cutting cycle: 12 m/min rapid, 50 kN cut at 1 m/min, 5 K temperature "
+            "summary": "10 s heavy-cutting cycle: 12 m/min rapid, 50 kN cut at 0.5 m/min, 5 K temperature "
                        "rise, all five error sources on (paper Table 6, Fig. 9)",
             "duration_s": 10.0,
             "trajectory": {
-                "kind": "moves", "start_m": -0.4, "profile": "jerk_limited", "v_max_m_s": RAPID_M_S,
+                "kind": "moves", "start_m": 0.4, "profile": "jerk_limited", "v_max_m_s": RAPID_M_S,
                 "a_max_m_s2": ACCEL_M_S2, "j_max_m_s3": JERK_M_S3,
-                "moves": [{"to_m": 0.4, "dwell_s": 0.3},
-                          {"to_m": 0.32, "dwell_s": 10.0, "v_max_m_s": 1.0 / 60.0}],
+                "moves": [{"to_m": -0.4, "dwell_s": 0.3},
+                          {"to_m": -0.36, "dwell_s": 10.0, "v_max_m_s": 0.5 / 60.0}],
             },
-            # Cut during the slow -x feed (about 5.2-9.9 s): the force resists it (+x).
-            "force": {"kind": "window", "start_s": 5.6, "end_s": 9.6, "force_N": DESIGN_THRUST_N,
-                      "ramp_s": 0.05},
+            # Rapid to -0.4 m (about 4.7 s), then cut feeding +x at 0.5 m/min: the force resists
+            # the feed (-x) and builds up over 0.1 s.
+            "force": {"kind": "window", "start_s": 5.5, "end_s": 9.5, "force_N": -DESIGN_THRUST_N,
+                      "ramp_s": 0.1},
             "overrides": {"thermal.temperature_rise_K": 5.0, "thermal.rise_time_s": 10.0},
             "analysis": {"groups": ["tracking", "disturbance", "preload"],
-                         "disturbance": {"start_s": 5.6, "end_s": 9.6}},
+                         "disturbance": {"start_s": 5.5, "end_s": 9.5}},
         }
     if name == "iso230_2":
         targets = iso230_2_targets_m()

@@ -118,9 +118,7 @@ class GraphRun:
             last_check = now
             recorder.announce_when_matched()
             for node in nodes:
-                node.announce_when_matched()
-                node.on_idle()
-                node.check_timeout()
+                node.housekeeping()
             check()
             done = recorder.steps_complete()
             self.progress.update(done)

@@ -57,7 +57,7 @@ class StepSchedule:
         force_N = self.injector.force_N(k, time_s(k, self.period_s))
         sink(k, t.CUTTING_FORCE, records.carriage_force(force_N))
 
-        dob_N = self.dob.step(out.master_speed_rad_s, self._master_prev_Nm, self._slave_prev_Nm)
+        dob_N = self.dob.step(out.scale_position_m, out.master_speed_rad_s, self._master_prev_Nm, self._slave_prev_Nm)
         sink(k, t.DOB_ESTIMATE, records.carriage_force(dob_N))
 
         master_Nm, ref = self.master.step(k, out.scale_position_m, out.master_speed_rad_s, self._dob_prev_N)

@@ -12,7 +12,8 @@ feedforward, ``F_ref`` the slave's force target ``-preload`` with its feedforwar
 - slave (``ck_slave_force_pkg.slave_law``): ``e_F = F_ref - F_s``,
   ``tau = (r/i) (F_ref + Kf (e_F + J)) + Ks (w_m - w_s)``,
   then ``J += T e_F / Ti_F``;
-- DOB (``ck_dob_pkg.dob``): ``d_k = a d_{k-1} + (1-a) [M_n (v_k - v_{k-1}) / T - u_{k-1}]``, ``v = (r/i) w_m``,
+- DOB (``ck_dob_pkg.dob``, ``ck_dob_pkg.stage``): ``d_k = a d_{k-1} + (1-a) [M_n (v_k - v_{k-1}) / T - u_{k-1}]``,
+  ``v_k = (x_k - x_{k-1}) / T`` (``dob.velocity_source: scale``) or ``(r/i) w_m`` (``motor``),
   ``u = (i/r)(tau_m + tau_s)``; its output at step ``k`` is ``d_{k-1}`` (the master's one-step-old estimate);
 - baseline (``ck_master_ctrl_pkg.baseline``): ``e = x_ref - x``, ``D_k = b D_{k-1} + (1-b)(e_k - e_{k-1}) / T``,
   ``tau = (r/i)(Kp e + Ki S + Kd D)``, then ``S += T e``.
@@ -61,17 +62,33 @@ def slave_law(p: Params) -> control.StateSpace:
 
 
 def disturbance_observer(p: Params) -> control.StateSpace:
-    """DOB with states (d_{k-1}, v_{k-1}, u_{k-1}); output d_{k-1}."""
+    """DOB with states (d_{k-1}, v_{k-1}, u_{k-1}, x_{k-1}); output d_{k-1}.
+
+    Its velocity follows ``dob.velocity_source``: ``scale`` is ``(x_k - x_{k-1}) / T``, ``motor`` is
+    ``(r/i) w_m``.
+    """
     d = derive(p)
     lever = _lever_m_per_rad(p)
     period = float(p["control.period_s"])
     a = math.exp(-2.0 * math.pi * float(p["dob.cutoff_Hz"]) * period)
     mass_rate = float(p["dob.nominal_mass_scale"]) * d.total_mass_kg / period
     g = 1.0 - a
-    a_mat = np.array([[a, -g * mass_rate, -g], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    b_mat = np.array([[g * mass_rate * lever, 0.0, 0.0], [lever, 0.0, 0.0], [0.0, 1.0 / lever, 1.0 / lever]])
-    return control.ss(a_mat, b_mat, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]], period,
-                      inputs=["w_m", "tau_m_cmd", "tau_s_cmd"], outputs=["d_hat"], name="dob")
+    # v_k = v_x x_k + v_w w_m + v_prev x_{k-1}
+    v_x, v_w, v_prev = (1.0 / period, 0.0, -1.0 / period) if p["dob.velocity_source"] == "scale" else (0.0, lever, 0.0)
+    a_mat = np.array([
+        [a, -g * mass_rate, -g, g * mass_rate * v_prev],
+        [0.0, 0.0, 0.0, v_prev],
+        [0.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0],
+    ])
+    b_mat = np.array([
+        [g * mass_rate * v_x, g * mass_rate * v_w, 0.0, 0.0],
+        [v_x, v_w, 0.0, 0.0],
+        [0.0, 0.0, 1.0 / lever, 1.0 / lever],
+        [1.0, 0.0, 0.0, 0.0],
+    ])
+    return control.ss(a_mat, b_mat, [[1.0, 0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0, 0.0]], period,
+                      inputs=["x", "w_m", "tau_m_cmd", "tau_s_cmd"], outputs=["d_hat"], name="dob")
 
 
 def baseline_law(p: Params) -> control.StateSpace:

@@ -1,8 +1,10 @@
 """Stability margins and bandwidths of discrete-time SISO loops, from their frequency response.
 
-Definitions (as ``control.stability_margins``): phase margin ``PM = 180° + ∠L`` (wrapped to
-(-180°, 180°]) at the gain crossover with the smallest |PM|; gain margin ``GM = 1/|L|`` at the
-phase crossover (∠L = -180°) whose GM is closest to 0 dB; both in the band (0, Nyquist).
+Definitions: phase margin ``PM = 180° + ∠L`` (wrapped to (-180°, 180°]) at the gain crossover
+with the smallest |PM| (as ``control.stability_margins``); gain margin ``GM = 1/|L|`` at the phase
+crossovers (∠L = -180°): the upper margin is the smallest GM above 0 dB (the gain increase that
+destabilises the loop, +inf if none), the lower margin the largest GM below 0 dB (the gain
+reduction that destabilises a conditionally stable loop, -inf if none); all in (0, Nyquist).
 Bandwidth: first frequency where the closed-loop magnitude falls below 1/√2 of its value at the
 lowest grid frequency. Frequencies in Hz.
 """
@@ -22,12 +24,29 @@ LOWEST_HZ = 0.01
 
 @dataclass(frozen=True)
 class Margins:
-    """Gain margin (dB), phase margin (deg) and the frequencies (Hz) they are read at."""
+    """Gain margins (dB), phase margin (deg) and the frequencies (Hz) they are read at."""
 
     gain_margin_dB: float
     phase_margin_deg: float
     phase_crossover_Hz: float
     crossover_Hz: float
+    lower_gain_margin_dB: float
+
+
+def _select(gm: np.ndarray, w180_Hz: np.ndarray, pm: np.ndarray, wc_Hz: np.ndarray) -> Margins:
+    """Pick the reported margins from all crossings (GM linear, PM deg, frequencies Hz)."""
+    gm_dB = 20.0 * np.log10(gm)
+    upper = np.flatnonzero(gm_dB > 0.0)
+    lower = np.flatnonzero(gm_dB < 0.0)
+    i_up = upper[np.argmin(gm_dB[upper])] if upper.size else None
+    i_pm = int(np.argmin(np.abs(pm))) if pm.size else None
+    return Margins(
+        gain_margin_dB=float(gm_dB[i_up]) if i_up is not None else math.inf,
+        phase_margin_deg=float(pm[i_pm]) if i_pm is not None else math.inf,
+        phase_crossover_Hz=float(w180_Hz[i_up]) if i_up is not None else math.nan,
+        crossover_Hz=float(wc_Hz[i_pm]) if i_pm is not None else math.nan,
+        lower_gain_margin_dB=float(np.max(gm_dB[lower])) if lower.size else -math.inf,
+    )
 
 
 def response(sys: control.LTI, freqs_Hz: np.ndarray) -> np.ndarray:
@@ -61,23 +80,17 @@ def margins_grid(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
     phase_crossings = [brentq(imaginary, f[i], f[i + 1])
                        for i in np.flatnonzero(np.diff(np.sign(values.imag)))
                        if values[i].real < 0.0]
-    pm, wc = math.inf, math.nan
-    for fc in crossings:
-        value = _phase_margin_deg(response(loop, np.array([fc]))[0])
-        if abs(value) < abs(pm):
-            pm, wc = value, fc
-    gm, wpc = math.inf, math.nan
-    for fp in phase_crossings:
-        value = 1.0 / abs(response(loop, np.array([fp]))[0])
-        if abs(math.log(value)) < abs(math.log(gm)):
-            gm, wpc = value, fp
-    return Margins(20.0 * math.log10(gm), pm, wpc, wc)
+    pm = np.array([_phase_margin_deg(response(loop, np.array([fc]))[0]) for fc in crossings])
+    gm = np.array([1.0 / abs(response(loop, np.array([fp]))[0]) for fp in phase_crossings])
+    return _select(gm, np.array(phase_crossings), pm, np.array(crossings))
 
 
-def margins_control(loop: control.LTI) -> Margins:
-    """Margins by ``control.stability_margins`` (its interpolated frequency-response method)."""
-    gm, pm, _, wpc, wgc, _ = control.stability_margins(loop, method="frd")
-    return Margins(20.0 * math.log10(gm), float(pm), float(wpc) / (2 * math.pi), float(wgc) / (2 * math.pi))
+def margins_control(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
+    """Margins from every crossing ``control.stability_margins`` finds on the loop's sampled
+    response (its spline-interpolated FRD on the same band), selected as :func:`margins_grid` does."""
+    data = control.frd(loop, 2.0 * np.pi * grid_Hz(loop, points))
+    gm, pm, _, w180, wc, _ = control.stability_margins(data, returnall=True)
+    return _select(np.asarray(gm), np.asarray(w180) / (2 * math.pi), np.asarray(pm), np.asarray(wc) / (2 * math.pi))
 
 
 def bandwidth_Hz(closed: control.LTI, points: int = GRID_POINTS) -> float:

@@ -6,17 +6,14 @@ Each step fixes one group of gains from a target, with the loops tuned before it
    ``J_tot = M_tot (r/i)²`` (``Kv = ω_s J_tot``), ``Ti = speed_integral_ratio / ω_s``;
 2. slave speed coupling: ``Ks`` gives the slave branch mode (slave motor on its branch spring) the
    damping ratio ``sync_damping_ratio``: ``Ks = ζ · 2 √(k_b m_motor) · (r/i)²``;
-3. DOB cut-off: the highest with ``dob_gain_margin_dB`` left in the observer's compensation loop
-   (the DOB is fed by the master motor speed, so above the drive-train modes it sees the light
-   motor instead of its nominal mass and its loop gain grows with the cut-off);
-4. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``, ``Kf`` by root finding for the force
+3. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``, ``Kf`` by root finding for the force
    loop's closed-loop bandwidth ``force_bandwidth_Hz`` (checked against the first mode);
-5. master position gain ``Kp`` by root finding for ``position_phase_margin_deg``;
-6. baseline PID: ``Ti = baseline_integral_ratio / ω_c``; at each crossover ``ω_c`` the derivative
+4. master position gain ``Kp`` by root finding for ``position_phase_margin_deg``;
+5. baseline PID: ``Ti = baseline_integral_ratio / ω_c``; at each crossover ``ω_c`` the derivative
    time is solved for ``baseline_phase_margin_deg`` and ``Kp`` for ``|L(jω_c)| = 1``; ``ω_c`` is the
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
-Steps 3-5 are repeated once, as each changes the loops the others see. Gains in SI as named.
+Steps 3-4 are repeated once, as each changes the loops the others see. Gains in SI as named.
 """
 
 from __future__ import annotations
@@ -46,10 +43,9 @@ class TuningTargets:
     """Targets and shape ratios of the tuner (dimensionless unless named)."""
 
     position_phase_margin_deg: float = 62.0  # paper
-    speed_crossover_fraction: float = 0.15  # speed-loop crossover / first mode
+    speed_crossover_fraction: float = 0.1  # speed-loop crossover / first mode
     speed_integral_ratio: float = 4.0  # ω_s Ti
-    sync_damping_ratio: float = 0.8
-    dob_gain_margin_dB: float = 6.0
+    sync_damping_ratio: float = 0.65
     force_bandwidth_Hz: float = 50.0  # paper
     force_integral_ratio: float = 0.3  # 2π f_bw Ti_F (integral-dominant force loop)
     force_mode_factor: float = 2.0  # warn when the force bandwidth exceeds first mode / factor
@@ -87,15 +83,6 @@ def _root(fn: Callable[[float], float], lo: float, hi: float, grow: float) -> fl
             return float(brentq(fn, a, b, xtol=SEARCH_XTOL * a))
         a = b
     return hi
-
-
-def dob_cutoff(p: Params, t: TuningTargets) -> dict[str, float]:
-    """Highest DOB cut-off (Hz) keeping the target gain margin in the DOB loop."""
-    def excess_dB(fc: float) -> float:
-        gm = margins_grid(loop_transfer({**p, "dob.cutoff_Hz": fc}, "dob")).gain_margin_dB
-        return min(gm, 100.0) - t.dob_gain_margin_dB
-
-    return {"dob.cutoff_Hz": _root(excess_dB, 0.5, 100.0, 1.5)}
 
 
 def force_gains(p: Params, t: TuningTargets) -> dict[str, float]:
@@ -161,7 +148,6 @@ def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
     w_s = gains["master.speed_gain_Nms_per_rad"] / (derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2)
     gains["master.position_gain_per_s"] = w_s / 4.0  # provisional, well inside the speed loop
     for _ in range(PASSES):
-        gains.update(dob_cutoff({**p, **gains}, t))
         gains.update(force_gains({**p, **gains}, t))
         gains.update(position_gain({**p, **gains}, t))
     gains.update(baseline_gains({**p, **gains}, t))

@@ -76,6 +76,7 @@
     dob:
       cutoff_Hz: 20.0             # Q-filter cut-off g / (2 pi)
       nominal_mass_scale: 1.0     # nominal mass M_n = scale * (carriage + reflected motors)
+      velocity_source: scale      # scale: differentiated linear scale; motor: master motor speed (unstable here, see ck_dob_pkg.stage)
     baseline:
       kp_N_per_m: 2.0e+8           # PID proportional gain (set by the baseline tuner, 50 deg target)
       ki_N_per_m_s: 4.0e+9         # PID integral gain
