@@ -1,1 +1,3 @@
-"""Master position controller node and its pure control law (position loop, velocity feedforward, speed PI, DOB compensation) plus the baseline PID."""
+"""Master position controller node and its pure control law (position loop, velocity feedforward,
+speed PI, DOB compensation) plus the baseline PID.
+"""

@@ -1,1 +1,3 @@
-"""Plant integrator and cutting-force injector nodes of the CK61250 dual-motor rack drive, with their pure models."""
+"""Plant integrator and cutting-force injector nodes of the CK61250 dual-motor rack drive, with
+their pure models.
+"""

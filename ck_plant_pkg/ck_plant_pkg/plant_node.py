@@ -7,8 +7,8 @@ from typing import Any
 from std_msgs.msg import String
 
 from ck_contract import messages, records, wiring
-from ck_contract.derived import initial_preload_N
 from ck_contract import topics as t
+from ck_contract.derived import initial_preload_N
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, spin_standalone
 from ck_contract.scenarios import initial_position_m
 from ck_plant_pkg.plant import DrivePlant

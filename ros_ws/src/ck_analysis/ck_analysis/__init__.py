@@ -1,1 +1,3 @@
-"""MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report."""
+"""MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper
+report.
+"""

@@ -25,11 +25,23 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import zstandard
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import Channel, Chunk, DataEnd, McapRecord, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.records import (
+    Attachment,
+    Channel,
+    Chunk,
+    DataEnd,
+    Header,
+    McapRecord,
+    Message,
+    MessageIndex,
+    Metadata,
+    Schema,
+)
+from mcap.stream_reader import breakup_chunk
 
 from ck_contract import cdr
 from ck_contract import topics as t
@@ -38,6 +50,18 @@ from ck_contract.errors import BagError, BagTruncated
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER = struct.Struct("<BQQQI")  # opcode, record length, summary start, summary offset start, summary CRC
 _DATA_END = struct.Struct("<BQI")  # opcode, record length, data section CRC
+_RECORD = struct.Struct("<BQ")  # opcode, record length
+_PARSERS: dict[int, Callable[[ReadDataStream], McapRecord]] = {
+    Opcode.HEADER: Header.read,
+    Opcode.SCHEMA: Schema.read,
+    Opcode.CHANNEL: Channel.read,
+    Opcode.CHUNK: Chunk.read,
+    Opcode.MESSAGE_INDEX: MessageIndex.read,
+    Opcode.ATTACHMENT: Attachment.read,
+    Opcode.METADATA: Metadata.read,
+    Opcode.DATA_END: DataEnd.read,
+}
+"""Parsers of the records that may stand in a data section, besides message records."""
 _DAMAGE_ERRORS = (McapError, ValueError, struct.error, zstandard.ZstdError, OverflowError, MemoryError)
 """What the mcap library and the CDR decoders raise on bytes that are cut or wrong."""
 
@@ -119,12 +143,13 @@ def _check(data: bytes) -> _Damage | None:
         return _Damage(f"bag ends at byte {size} before its footer: truncated", cut=True)
     opcode, length, summary_start, _, summary_crc = _FOOTER.unpack_from(data, footer_offset)
     data_end_offset = (summary_start or footer_offset) - _DATA_END.size
-    if opcode != Opcode.FOOTER or length != _FOOTER.size - 9 or not len(MAGIC) <= data_end_offset < footer_offset:
+    footer_fits = opcode == Opcode.FOOTER and length == _FOOTER.size - _RECORD.size
+    if not footer_fits or not len(MAGIC) <= data_end_offset < footer_offset:
         return _Damage("footer is damaged", cut=False)
     if summary_crc and zlib.crc32(data[summary_start or footer_offset:size - len(MAGIC) - 4]) != summary_crc:
         return _Damage("summary section fails its CRC: damaged", cut=False)
     opcode, length, data_crc = _DATA_END.unpack_from(data, data_end_offset)
-    if opcode != Opcode.DATA_END or length != _DATA_END.size - 9:
+    if opcode != Opcode.DATA_END or length != _DATA_END.size - _RECORD.size:
         return _Damage(f"no data end record at byte {data_end_offset}: damaged", cut=False)
     if data_crc and zlib.crc32(data[:data_end_offset]) != data_crc:
         return _Damage("data section fails its CRC: damaged", cut=False)
@@ -192,36 +217,58 @@ class _Collector:
 
 
 def _describe(error: Exception) -> str:
-    if isinstance(error, EndOfFile):
-        return "a record runs past the end of the file"
     return str(error) or type(error).__name__
 
 
 class _Stop(NamedTuple):
-    """Where and why reading stopped before the end of the data."""
+    """Where (byte offset of the record) and why reading stopped before the data end record."""
 
     offset: int
     error: Exception
 
 
+def _record_at(data: bytes, offset: int) -> tuple[McapRecord, int]:
+    """The data section record at ``offset`` and the offset after it.
+
+    Raises EndOfFile when the record runs past the end of ``data``, ValueError when its opcode
+    does not belong in a data section or its fields do not fill exactly its length.
+    """
+    if offset + _RECORD.size > len(data):
+        raise EndOfFile(f"the record at byte {offset} runs past the end of the file")
+    opcode, length = _RECORD.unpack_from(data, offset)
+    start = offset + _RECORD.size
+    if start + length > len(data):
+        raise EndOfFile(f"the record at byte {offset} runs past the end of the file")
+    if opcode != Opcode.MESSAGE and opcode not in _PARSERS:
+        raise ValueError(f"unexpected record (opcode {opcode:#04x}) at byte {offset}")
+    stream = ReadDataStream(io.BytesIO(data[start:start + length]))
+    record = Message.read(stream, length) if opcode == Opcode.MESSAGE else _PARSERS[opcode](stream)
+    if stream.count != length:
+        raise ValueError(f"{type(record).__name__} record at byte {offset}: {stream.count} bytes of fields in {length}")
+    return record, start + length
+
+
 def _read_linear(data: bytes, collector: _Collector) -> _Stop | None:
-    """Read records from the start up to the data end record, or until one fails."""
-    stream = io.BytesIO(data)
-    reader = StreamReader(stream, emit_chunks=True, validate_crcs=True, record_size_limit=len(data))
+    """Read the records from the start to the data end record; stop at the first that fails.
+
+    Only messages in chunks whose CRC holds, or in unchunked message records, are taken.
+    """
+    offset = len(MAGIC)
     try:
-        for record in reader.records:
+        while True:
+            record, end = _record_at(data, offset)
             if isinstance(record, DataEnd):
                 return None
             if isinstance(record, Chunk):
                 if not record.uncompressed_crc:
-                    raise ValueError("chunk without CRC")
+                    raise ValueError(f"chunk at byte {offset} has no CRC")
                 for inner in breakup_chunk(record, validate_crc=True):
                     collector.add(inner)
             else:
                 collector.add(record)
+            offset = end
     except _DAMAGE_ERRORS as exc:
-        return _Stop(stream.tell(), exc)
-    return None
+        return _Stop(offset, exc)
 
 
 def _read_indexed(data: bytes, collector: _Collector) -> _Stop | None:

@@ -1,1 +1,3 @@
-"""Shared contract of the drive graph: topics, joint names, frames, QoS, parameters and their validation, lockstep helpers."""
+"""Shared contract of the drive graph: topics, joint names, frames, QoS, parameters and their
+validation, lockstep helpers.
+"""

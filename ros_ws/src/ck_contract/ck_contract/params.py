@@ -8,6 +8,7 @@ before any node starts; cross-parameter checks follow in :func:`validate`.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -129,6 +130,24 @@ SCHEMA: dict[str, Spec] = {
 DEFAULT_FILE_NAME = "ck61250.yaml"
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML loader that reads ``1e8`` as a float, as the ROS 2 parameter parser does (YAML 1.2);
+    PyYAML's YAML 1.1 rules would read it as a string."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*\.[0-9_]*(?:[eE][-+]?[0-9]+)?|\.[0-9_]+(?:[eE][-+]?[0-9]+)?"
+               r"|[0-9][0-9_]*[eE][-+]?[0-9]+|\.(?:inf|Inf|INF)|[-+]\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    list("-+0123456789."),
+)
+
+
+def yaml_load(text: str) -> Any:
+    """Parse YAML text with the ROS 2 number rules (see :class:`_Loader`)."""
+    return yaml.load(text, Loader=_Loader)
+
+
 def default_params_path() -> Path:
     """Path of the packaged CK61250 default parameter file."""
     return Path(str(resources.files("ck_contract").joinpath("config", DEFAULT_FILE_NAME)))
@@ -164,7 +183,7 @@ def parse_params_text(text: str, source: str = "parameter text") -> Params:
     """Parse ROS 2 parameter YAML text; every node section (``/**``, ``plant``, ...) is merged
     in file order into one flat mapping of dotted names."""
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml_load(text)
     except yaml.YAMLError as exc:
         raise ParameterError(f"parameter file {source} is not valid YAML: {exc}") from None
     if not isinstance(doc, Mapping):
@@ -182,18 +201,15 @@ def parse_params_text(text: str, source: str = "parameter text") -> Params:
 
 def _coerce(name: str, value: Any, spec: Spec) -> Value:
     kind = spec.kind
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-    elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-    elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-    elif kind is str:
-        if isinstance(value, str):
-            return value
+    is_bool = isinstance(value, bool)
+    if kind is bool and is_bool:
+        return value
+    if kind is int and isinstance(value, int) and not is_bool:
+        return value
+    if kind is float and isinstance(value, (int, float)) and not is_bool:
+        return float(value)
+    if kind is str and isinstance(value, str):
+        return value
     raise ParameterError(
         f"parameter {name!r} = {value!r} has type {type(value).__name__}; allowed: {spec.allowed()}"
     )

@@ -49,7 +49,7 @@ def iso230_2_targets_m(length_m: float = 2.0, per_metre: int = 5, start_m: float
     ``r_i`` (a fixed fraction of the 25.13 mm rack pitch, alternating in sign and size) keep the
     targets from aliasing with the rack pitch, and the end targets stay inside the travel.
     """
-    n = int(round(per_metre * length_m)) + 1
+    n = round(per_metre * length_m) + 1
     spacing = length_m / (n - 1)
     pitch = math.pi * 0.008
     offsets = [0.0] + [((-1) ** i) * pitch * (0.13 + 0.07 * (i % 3)) for i in range(1, n - 1)] + [0.0]

@@ -1,1 +1,3 @@
-"""Step schedule, scenarios, executors (direct, composed, processes), MCAP recorder and the ckdrive command line."""
+"""Step schedule, scenarios, executors (direct, composed, processes), MCAP recorder and the ckdrive
+command line.
+"""

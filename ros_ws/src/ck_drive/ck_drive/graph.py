@@ -54,8 +54,14 @@ class RunInterrupted(CkDriveError):
 
 @contextmanager
 def interrupts_raise() -> Iterator[None]:
-    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the run is going."""
+    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the run is going.
+
+    The first signal raises; later ones are ignored until the block exits, so stopping the
+    node processes is not itself interrupted.
+    """
     def handler(signum: int, _frame: Any) -> None:
+        for s in old:
+            signal.signal(s, signal.SIG_IGN)
         raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -130,6 +136,7 @@ class GraphRun:
         return recorder.steps_complete()
 
 
+@interrupts_raise()
 def run_composed(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """All nodes in this process on one EventsExecutor; returns the steps completed."""
     from ck_dob_pkg.dob_node import DobNode
@@ -176,10 +183,7 @@ def executable_path(package: str, executable: str) -> Path:
     """Where an executable is installed: the colcon install base given by CKDRIVE_INSTALL_BASE
     (``<base>/<pkg>/lib/<pkg>/<exe>``, what ``ros2 run`` starts), else this environment's bin/."""
     base = os.environ.get("CKDRIVE_INSTALL_BASE")
-    if base:
-        path = Path(base) / package / "lib" / package / executable
-    else:
-        path = Path(sys.executable).parent / executable
+    path = Path(base) / package / "lib" / package / executable if base else Path(sys.executable).parent / executable
     if not path.exists():
         raise CkDriveError(f"executable {executable!r} of package {package!r} not found at {str(path)!r}")
     return path
@@ -211,6 +215,7 @@ def last_error_line(log_path: Path) -> str:
     return errors[-1][len("error:"):].strip() if errors else ""
 
 
+@interrupts_raise()
 def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """One OS process per model node (installed executables), recorder here; returns steps completed."""
     run = GraphRun(spec, writer, progress)

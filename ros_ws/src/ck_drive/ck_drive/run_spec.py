@@ -16,11 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from ck_contract import params as params_mod
-from ck_contract.errors import BagError, ParameterError
+from ck_contract.errors import BagError, ParameterError, ScenarioError
 from ck_contract.scenarios import Scenario, load_scenario
-from ck_contract.timebase import n_steps, time_s
+from ck_contract.timebase import n_steps
 from ck_drive.version import __version__
-from ck_master_ctrl_pkg.trajectory import make_trajectory
+from ck_master_ctrl_pkg.trajectory import MoveTrajectory, make_trajectory
 from ck_plant_pkg.injector import make_profile
 
 EXECUTORS = ("direct", "composed", "processes")
@@ -40,7 +40,8 @@ class RunSpec:
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
-    """``NAME=VALUE`` strings -> overrides (VALUE read as YAML: 1e+3, true, text)."""
+    """``NAME=VALUE`` strings -> overrides (VALUE read as YAML with the ROS 2 number rules:
+    1e3, true, text)."""
     import yaml
 
     out: dict[str, Any] = {}
@@ -49,56 +50,51 @@ def parse_set(items: list[str]) -> dict[str, Any]:
             raise ParameterError(f"--set {item!r}: allowed form is NAME=VALUE")
         name, text = item.split("=", 1)
         try:
-            out[name.strip()] = yaml.safe_load(text)
+            out[name.strip()] = params_mod.yaml_load(text)
         except yaml.YAMLError:
             out[name.strip()] = text
     return out
 
 
-def resolve_measurements(scenario: Scenario, period_s: float) -> None:
-    """Give each ISO 230-2 measurement its time window: the last ``measure_s`` of its dwell.
+def resolve_measurements(scenario: Scenario) -> None:
+    """Give each ISO 230-2 measurement its time window: the last ``measure_s`` of its dwell (s).
 
-    Dwell end times come from sampling the reference at the control rate (where it stands still
-    at the move's target), the same samples the master publishes.
+    Measurement ``m`` refers to move ``m["move"]`` of the scenario's ``moves`` trajectory; the
+    trajectory's :attr:`MoveTrajectory.dwell_windows_s` gives that move's arrival at its target
+    and the end of its dwell, so the window is ``[max(arrival, end - measure_s), end)``.
+    Measurements that already carry ``start_s`` and ``end_s`` are kept as they are.
     """
     iso = scenario.get("analysis", {}).get("iso230_2")
-    if not iso or all("start_s" in m for m in iso["measurements"]):
+    if not iso or all("start_s" in m and "end_s" in m for m in iso["measurements"]):
         return
     traj = make_trajectory(scenario["trajectory"])
-    n = n_steps(float(scenario["duration_s"]), period_s)
-    still_until: list[tuple[float, float, float]] = []  # (start_s, end_s, position) of each dwell
-    start = None
-    prev_pos = None
-    for k in range(n):
-        s = traj.sample(time_s(k, period_s))
-        moving = s.velocity_m_s != 0.0
-        if not moving and start is None:
-            start, prev_pos = time_s(k, period_s), s.position_m
-        elif moving and start is not None:
-            still_until.append((start, time_s(k, period_s), float(prev_pos)))
-            start = None
-    if start is not None:
-        still_until.append((start, time_s(n, period_s), float(prev_pos)))
-    # Dwells in order; the trajectory starts still at start_m (skip that one if present).
-    moves = scenario["trajectory"]["moves"]
-    dwells = [d for d in still_until if d[1] - d[0] > 1e-9]
-    if dwells and abs(dwells[0][2] - float(scenario["trajectory"]["start_m"])) < 1e-12 and dwells[0][0] == 0.0:
-        dwells = dwells[1:]
-    if len(dwells) < len(moves):
-        raise ParameterError(
-            f"scenario {scenario['name']!r}: the trajectory has {len(dwells)} dwells for {len(moves)} moves; "
-            "duration_s is too short for the cycle"
+    if not isinstance(traj, MoveTrajectory):
+        raise ScenarioError(
+            f"scenario {scenario['name']!r}: ISO 230-2 measurements refer to moves; allowed: a 'moves' trajectory"
         )
+    windows = traj.dwell_windows_s
+    duration_s = float(scenario["duration_s"])
     for m in iso["measurements"]:
-        d_start, d_end, _ = dwells[m["move"]]
-        m["end_s"] = d_end
-        m["start_s"] = max(d_start, d_end - float(m["measure_s"]))
+        move = m.get("move")
+        if not isinstance(move, int) or not 0 <= move < len(windows):
+            raise ScenarioError(
+                f"scenario {scenario['name']!r}: ISO 230-2 measurement {m!r} needs 'move' indexing the "
+                f"{len(windows)} moves, or its own 'start_s' and 'end_s'"
+            )
+        arrival_s, end_s = windows[move]
+        if end_s > duration_s:
+            raise ScenarioError(
+                f"scenario {scenario['name']!r}: the dwell of move {move} ends at {end_s:.3f} s, after "
+                f"duration_s = {duration_s:g} s; allowed: a duration_s that holds the whole cycle"
+            )
+        m["end_s"] = end_s
+        m["start_s"] = max(arrival_s, end_s - float(m["measure_s"]))
 
 
 def default_bag_path(scenario: str, drive: str, executor: str, root: Path | None = None) -> Path:
     """``bags/<scenario>_<drive>_<executor>_<UTC time>.mcap`` under the repository (or ``root``)."""
     base = root if root is not None else Path(os.environ.get("CKDRIVE_BAGS", "bags"))
-    when = dt.datetime.now(dt.timezone.utc).strftime("%Y%m%dT%H%M%S%f")
+    when = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%S%f")
     return base / f"{scenario}_{drive}_{executor}_{when}.mcap"
 
 
@@ -145,7 +141,7 @@ def prepare(
     p = params_mod.validate(merged)
     make_trajectory(scenario["trajectory"])
     make_profile(scenario["force"])
-    resolve_measurements(scenario, float(p["control.period_s"]))
+    resolve_measurements(scenario)
     path = Path(bag_path) if bag_path is not None else default_bag_path(scenario["name"], drive, executor, bag_root)
     check_bag_path(path)
     spec = RunSpec(p, scenario, executor, path, n_steps(float(scenario["duration_s"]), float(p["control.period_s"])))

@@ -38,7 +38,7 @@ class RunFailed(CkDriveError):
         self.outcome = outcome
 
 
-def _executor(name: str):  # noqa: ANN202 - returns one of three run functions
+def _executor(name: str):
     if name == "direct":
         from ck_drive.direct import run_direct
 

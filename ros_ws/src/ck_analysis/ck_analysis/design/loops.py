@@ -5,7 +5,8 @@ Discrete time at ``control.period_s``: the plant is sampled exactly with its tor
 DOB estimate reaches the master one step late, as scheduled). Loop transfer functions are taken
 by breaking one feedback signal at one consumer with every other loop closed:
 
-- ``position``: scale position ``x`` into the master law (speed PI, slave force loop, DOB closed);
+- ``position``: the linear scale ``x`` into every law that reads it (master law and the scale-fed DOB),
+  with the speed PI, the slave force loop and the DOB compensation closed;
 - ``speed``: master motor speed ``w_m`` into the master law's speed PI, position loop open
   (``Kp = 0``, the inner loop of the cascade on its own);
 - ``force``: slave mesh force ``F_s`` into the slave law (master loops and DOB closed);
@@ -28,13 +29,13 @@ from ck_analysis.design.plant_model import sampled_plant
 
 Params = Mapping[str, float | int | str | bool]
 
-LOOP_BREAKS: dict[str, tuple[str, str]] = {
-    "position": ("x", "master"),
-    "speed": ("w_m", "master"),
-    "force": ("F_s", "slave"),
-    "dob": ("d_hat", "master"),
-    "sync": ("w_s", "slave"),
-    "baseline": ("x", "baseline"),
+LOOP_BREAKS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "position": ("x", ("master", "dob")),
+    "speed": ("w_m", ("master",)),
+    "force": ("F_s", ("slave",)),
+    "dob": ("d_hat", ("master",)),
+    "sync": ("w_s", ("slave",)),
+    "baseline": ("x", ("baseline",)),
 }
 
 
@@ -54,11 +55,11 @@ def drive_blocks(p: Params, feed_sign: int = 0) -> list[control.StateSpace]:
 def closed_loop(p: Params, inputs: Sequence[str], outputs: Sequence[str], feed_sign: int = 0,
                 open_at: str | None = None) -> control.StateSpace:
     """Interconnected drive from ``inputs`` to ``outputs``; ``open_at`` names a loop of
-    :data:`LOOP_BREAKS` to cut (its consumer then reads the external input ``<signal>_loop``)."""
+    :data:`LOOP_BREAKS` to cut (its consumers then read the external input ``<signal>_loop``)."""
     blocks = drive_blocks(p, feed_sign)
     if open_at is not None:
-        signal, consumer = LOOP_BREAKS[open_at]
-        blocks = [_rename_input(b, signal, f"{signal}_loop") if b.name == consumer else b for b in blocks]
+        signal, consumers = LOOP_BREAKS[open_at]
+        blocks = [_rename_input(b, signal, f"{signal}_loop") if b.name in consumers else b for b in blocks]
     return control.interconnect(blocks, inplist=list(inputs), outlist=list(outputs), name="drive",
                                 check_unused=False)
 

@@ -43,7 +43,7 @@ class TuningTargets:
     """Targets and shape ratios of the tuner (dimensionless unless named)."""
 
     position_phase_margin_deg: float = 62.0  # paper
-    speed_crossover_fraction: float = 0.1  # speed-loop crossover / first mode
+    speed_crossover_fraction: float = 0.25  # speed-loop crossover / first mode
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
     force_bandwidth_Hz: float = 50.0  # paper

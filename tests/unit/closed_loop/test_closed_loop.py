@@ -1,0 +1,96 @@
+"""Closed loop (direct executor): master + slave + DOB + plant, and the single-motor baseline.
+
+The default parameter file's gains are used as they are: these tests check the drive a user
+gets, not a drive tuned for the test.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ck_contract.derived import derive
+from ck_contract.scenarios import ACCEL_M_S2, JERK_M_S3, RAPID_M_S
+
+from .capture import Capture, run
+
+
+@pytest.fixture(scope="module")
+def step_dual() -> Capture:
+    return run("step")
+
+
+@pytest.fixture(scope="module")
+def reversal_dual() -> Capture:
+    return run("reversal_disturbance")
+
+
+@pytest.fixture(scope="module")
+def reversal_single() -> Capture:
+    return run("reversal_disturbance", drive="single")
+
+
+def test_dual_drive_tracks_a_position_step(step_dual: Capture) -> None:
+    tail = slice(-100, None)  # last 0.1 s of the 0.4 s hold
+    assert np.max(np.abs(step_dual.error_m[tail])) < 2e-6
+    assert np.max(np.abs(step_dual.scale_m[tail] - step_dual.ref_m[tail])) < 1e-6
+
+
+def test_dual_drive_holds_the_preload_within_5_percent_at_steady_state(step_dual: Capture) -> None:
+    tail = slice(-100, None)
+    measured_N = -step_dual.slave_mesh_N[tail]
+    command_N = step_dual.preload_cmd_N[tail]
+    assert np.all(command_N > 0)
+    assert np.max(np.abs(measured_N - command_N) / command_N) < 0.05
+
+
+def test_dual_drive_meshes_never_separate_in_the_reversal_scenario(reversal_dual: Capture) -> None:
+    assert np.all(reversal_dual.master_mesh_N > 0.0)
+    assert np.all(reversal_dual.slave_mesh_N < 0.0)
+
+
+def test_baseline_shows_backlash_that_the_dual_drive_does_not(
+    reversal_single: Capture, reversal_dual: Capture
+) -> None:
+    # Backlash: the single pinion leaves both flanks (force exactly zero inside the gap) ...
+    assert np.any(reversal_single.master_mesh_N == 0.0)
+    # ... and works on both flanks (it pushes both ways through the gap).
+    assert reversal_single.master_mesh_N.min() < 0.0 < reversal_single.master_mesh_N.max()
+    # The error it causes: the dual drive's worst error is several times smaller.
+    single_um = np.max(np.abs(reversal_single.error_m)) * 1e6
+    dual_um = np.max(np.abs(reversal_dual.error_m)) * 1e6
+    assert dual_um < 0.5 * single_um, (dual_um, single_um)
+
+
+def test_no_mesh_separates_during_a_12_m_min_reversal() -> None:
+    scenario = {
+        "name": "rapid_reversal", "duration_s": 4.0,
+        "trajectory": {"kind": "moves", "start_m": 0.0, "profile": "jerk_limited", "v_max_m_s": RAPID_M_S,
+                       "a_max_m_s2": ACCEL_M_S2, "j_max_m_s3": JERK_M_S3,
+                       "moves": [{"to_m": 0.3, "dwell_s": 0.0}, {"to_m": 0.0, "dwell_s": 1.0}]},
+        "force": {"kind": "constant", "force_N": 0.0},
+    }
+    cap = run(scenario)
+    speed_m_s = np.abs(np.diff(cap.ref_m)) / float(cap.params["control.period_s"])
+    assert speed_m_s.max() == pytest.approx(RAPID_M_S, rel=1e-3)  # the reversal is made at 12 m/min
+    assert np.all(cap.master_mesh_N > 0.0)
+    assert np.all(cap.slave_mesh_N < 0.0)
+    # Contact margin: the weaker flank keeps at least a fifth of the preload floor.
+    floor_N = float(cap.params["slave.preload_min_N"])
+    assert min(cap.master_mesh_N.min(), -cap.slave_mesh_N.max()) > 0.2 * floor_N
+
+
+def test_closed_loop_converges_under_step_halving() -> None:
+    """Halving the RK4 substep changes the carriage position of the 10 s run by < 0.1 µm."""
+    coarse = run("reversal_disturbance", {"plant.substeps": 10})
+    fine = run("reversal_disturbance", {"plant.substeps": 20})
+    change_um = abs(coarse.x_m[-1] - fine.x_m[-1]) * 1e6
+    print(f"final carriage position change on halving the substep: {change_um:.5f} µm")
+    assert change_um < 0.1
+    assert np.max(np.abs(coarse.x_m - fine.x_m)) * 1e6 < 0.5
+
+
+def test_backlash_gap_is_what_the_baseline_crosses(reversal_single: Capture) -> None:
+    """Sanity of the comparison: the gap the baseline crosses is the configured backlash."""
+    gap_m = derive(reversal_single.params).total_backlash_m
+    assert 1e-4 < gap_m < 3e-4
