@@ -5,21 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
+from helpers import messages_by_topic
 
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
-
-
-def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
-    """(log time, CDR bytes) of every message, per topic, read with CRC validation."""
-    out: dict[str, list[tuple[int, bytes]]] = {}
-    with open(path, "rb") as f:
-        for _schema, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
-            out.setdefault(channel.topic, []).append((message.log_time, message.data))
-    for msgs in out.values():
-        msgs.sort(key=lambda m: m[0])
-    return out
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from ck_analysis.analyze import analyze_bag, analyze_data, format_summary, write_plots
-from ck_analysis.iso230_2 import linear_cycle
 from ck_contract.derived import derive
 from ck_contract.errors import BagError, CkDriveError, ScenarioError
+from ck_contract.scenarios import iso230_2_cycle
+from ck_drive.run_spec import resolve_measurements
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
 from .synthetic import CUT_N, LOST_MOTION_FRACTION, PERIOD_S, UM, fake_bag, params, run_arrays, write_mcap
@@ -120,14 +121,17 @@ def test_iso230_2_group_reproduces_the_hand_worked_example():
     # target 0.3 m up [4, 6, 8] µm, down [2, 3, 4] µm -> A = 12 µm, R = 9 µm.
     deviations_um = {(0, "up"): [1, 2, 3], (0, "down"): [-1, 0, 1], (1, "up"): [4, 6, 8], (1, "down"): [2, 3, 4]}
     targets = [0.1, 0.3]
-    cycle = linear_cycle(targets, lambda d: 0.1, from_m=0.0, runs=3, dwell_s=0.2, measure_s=0.1)
-    a = run_arrays(cycle.duration_s + 0.5)
+    trajectory, measurements, duration_s = iso230_2_cycle(targets, runs=3, dwell_s=0.2, measure_s=0.1)
+    scenario = {"name": "iso", "duration_s": duration_s, "trajectory": trajectory,
+                "analysis": {"iso230_2": {"targets_m": targets, "measurements": measurements}}}
+    resolve_measurements(scenario)
+    a = run_arrays(duration_s)
     tool = np.zeros_like(a["time_s"])
-    for spec in cycle.measurements:
+    for spec in measurements:
         window = (a["time_s"] >= spec["start_s"] - 0.05) & (a["time_s"] < spec["end_s"])
         tool[window] = targets[spec["target"]] + deviations_um[(spec["target"], spec["direction"])][spec["run"]] * UM
     a["carriage_m"] = tool - a["elastic_m"]
-    analysis = {"groups": ["iso230_2"], "iso230_2": {"targets_m": targets, "measurements": cycle.measurements}}
+    analysis = {"groups": ["iso230_2"], "iso230_2": {"targets_m": targets, "measurements": measurements}}
     result = analyze_data(fake_bag(a, analysis=analysis), "iso.mcap")
     assert result["iso230_2"]["accuracy_A_um"] == pytest.approx(12.0)
     assert result["iso230_2"]["repeatability_R_um"] == pytest.approx(9.0)

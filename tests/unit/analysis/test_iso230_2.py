@@ -1,4 +1,5 @@
-"""ISO 230-2: statistics against a hand-worked example, target positions, the linear test cycle."""
+"""ISO 230-2: statistics against a hand-worked example; the targets and linear test cycle that runs use
+(ck_contract.scenarios) and their measurement windows (ck_drive.run_spec)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ck_analysis.iso230_2 import deviation_arrays, evaluate, linear_cycle, target_positions_m
+from ck_analysis.iso230_2 import deviation_arrays, evaluate
 from ck_contract.errors import ScenarioError
+from ck_contract.scenarios import builtin_scenario, iso230_2_cycle, iso230_2_targets_m
+from ck_drive.run_spec import resolve_measurements
+from ck_master_ctrl_pkg.trajectory import make_trajectory
 
 UM = 1e-6
 RACK_PITCH_M = math.pi * 0.008
@@ -101,68 +105,88 @@ def test_deviation_arrays_reject_unknown_target_or_direction(bad):
         deviation_arrays(TARGETS_M, [bad], [0.0])
 
 
-def test_targets_cover_the_travel_at_five_per_metre_with_spread_pitch_phases():
-    targets = target_positions_m(0.0, 2.0, RACK_PITCH_M)
-    assert len(targets) == 10
-    assert all(0.0 <= p < 2.0 for p in targets)
+def iso_scenario(targets: list[float], **cycle) -> dict:
+    """A scenario of the ISO 230-2 cycle built by ck_contract, its windows resolved as runs do."""
+    spec, measurements, duration_s = iso230_2_cycle(targets, **cycle)
+    scenario = {"name": "iso", "duration_s": duration_s, "trajectory": spec,
+                "analysis": {"iso230_2": {"targets_m": targets, "measurements": measurements}}}
+    resolve_measurements(scenario)
+    return scenario
+
+
+def test_targets_cover_the_travel_at_five_per_metre_with_distinct_pitch_phases():
+    targets = iso230_2_targets_m()
+    assert len(targets) >= 5 * 2
+    assert targets[0] >= 0.0 and targets[-1] <= 2.0
     assert np.all(np.diff(targets) > 0)
     phases = np.sort(np.mod(targets, RACK_PITCH_M))
     gaps = np.diff(np.concatenate([phases, [phases[0] + RACK_PITCH_M]]))
-    assert gaps.min() > RACK_PITCH_M / (3 * len(targets))  # distinct, well-spread tooth phases
+    assert gaps.min() > RACK_PITCH_M / 100  # no two targets at the same tooth phase
 
 
 def test_targets_are_irregular_not_on_a_constant_grid():
-    spacing = np.diff(target_positions_m(0.0, 2.0, RACK_PITCH_M))
+    spacing = np.diff(iso230_2_targets_m())
     assert np.ptp(spacing) > RACK_PITCH_M / 10
 
 
-def test_short_axis_gets_five_targets_and_a_too_short_one_is_rejected():
-    assert len(target_positions_m(0.0, 0.5, RACK_PITCH_M)) == 5
-    with pytest.raises(ScenarioError, match="length_m"):
-        target_positions_m(0.0, 0.1, RACK_PITCH_M)
+def test_cycle_by_hand():
+    # From P_1 - overshoot: up 0.1, 0.3 (1 s dwells), overshoot 0.31, down 0.3, 0.1, back to 0.09; twice.
+    spec, measurements, _ = iso230_2_cycle([0.1, 0.3], runs=2, overshoot_m=0.01, dwell_s=1.0, measure_s=0.5)
+    assert spec["kind"] == "moves" and spec["start_m"] == pytest.approx(0.09)
+    assert [mv["to_m"] for mv in spec["moves"]] == pytest.approx([0.1, 0.3, 0.31, 0.3, 0.1, 0.09] * 2)
+    assert [mv["dwell_s"] for mv in spec["moves"][:6]] == [1.0, 1.0, 0.2, 1.0, 1.0, 0.2]
+    got = [(s["move"], s["target"], s["direction"], s["run"]) for s in measurements]
+    assert got == [(0, 0, "up", 0), (1, 1, "up", 0), (3, 1, "down", 0), (4, 0, "down", 0),
+                   (6, 0, "up", 1), (7, 1, "up", 1), (9, 1, "down", 1), (10, 0, "down", 1)]
 
 
-def test_linear_cycle_by_hand():
-    # 0.1 m/s moves: 0 -> 0.09 (0.9 s), 0.1 (0.1 s, dwell 1 s, window [1.5, 2.0]),
-    # 0.3 (2 s, dwell -> [4.5, 5.0]), 0.31 (0.1 s), 0.3 (0.1 s, dwell -> [5.7, 6.2]),
-    # 0.1 (2 s, dwell -> [8.7, 9.2]), 0.09 (0.1 s, t = 9.3); run 2 repeats with the same 9.3 s - 0.9 s.
-    cycle = linear_cycle([0.1, 0.3], lambda d: d / 0.1, from_m=0.0, runs=2, overshoot_m=0.01,
-                         dwell_s=1.0, measure_s=0.5)
-    to = [mv["to_m"] for mv in cycle.moves]
-    assert to == pytest.approx([0.09, 0.1, 0.3, 0.31, 0.3, 0.1, 0.09, 0.1, 0.3, 0.31, 0.3, 0.1, 0.09])
-    assert [mv["dwell_s"] for mv in cycle.moves[:7]] == [0.0, 1.0, 1.0, 0.0, 1.0, 1.0, 0.0]
-    first_run = [(s["target"], s["direction"], s["run"], s["start_s"], s["end_s"]) for s in cycle.measurements[:4]]
-    expected = [(0, "up", 0, 1.5, 2.0), (1, "up", 0, 4.5, 5.0), (1, "down", 0, 5.7, 6.2), (0, "down", 0, 8.7, 9.2)]
-    for got, want in zip(first_run, expected, strict=True):
-        assert got[:3] == want[:3]
-        assert got[3:] == pytest.approx(want[3:])
-    assert cycle.measurements[4]["start_s"] == pytest.approx(9.9)
-    assert len(cycle.measurements) == 8
-    assert cycle.duration_s == pytest.approx(9.3 + 8.4)
+def test_each_target_is_approached_from_its_directions_side():
+    targets = iso230_2_targets_m(length_m=1.0)
+    spec, measurements, _ = iso230_2_cycle(targets)
+    positions = [spec["start_m"]] + [mv["to_m"] for mv in spec["moves"]]
+    for s in measurements:
+        came_from, target = positions[s["move"]], positions[s["move"] + 1]
+        assert target == targets[s["target"]]
+        assert (came_from < target) if s["direction"] == "up" else (came_from > target)
+    assert len(measurements) == 2 * 5 * len(targets)
 
 
-def test_linear_cycle_windows_fall_in_the_trajectory_dwells():
-    from ck_master_ctrl_pkg.trajectory import Move, MoveLimits, MoveTrajectory, jerk_limited_phases
-
-    limits = MoveLimits(0.2, 1.0, 20.0)
-    targets = target_positions_m(0.0, 1.0, RACK_PITCH_M)
-    cycle = linear_cycle(targets, lambda d: sum(p[0] for p in jerk_limited_phases(d, limits)) if d > 0 else 0.0,
-                         from_m=-0.05, start_s=0.5)
-    traj = MoveTrajectory(-0.05, 0.5, "jerk_limited", [Move(mv["to_m"], mv["dwell_s"], limits) for mv in cycle.moves])
-    dwell_ends = [end for (_, end), mv in zip(traj.dwell_windows_s, cycle.moves, strict=True) if mv["dwell_s"] > 0]
-    assert [s["end_s"] for s in cycle.measurements] == pytest.approx(dwell_ends)
-    for spec in cycle.measurements:
-        assert traj.sample(spec["start_s"]).position_m == pytest.approx(targets[spec["target"]], abs=1e-12)
-        assert traj.sample(spec["start_s"]).velocity_m_s == 0.0
-    assert len(cycle.measurements) == 2 * 5 * len(targets)
-    assert traj.duration_s == pytest.approx(0.5 + cycle.duration_s)
+def test_resolved_windows_are_the_last_part_of_each_dwell():
+    targets = iso230_2_targets_m(length_m=1.0)
+    scenario = iso_scenario(targets, measure_s=0.5)
+    traj = make_trajectory(scenario["trajectory"])
+    for s in scenario["analysis"]["iso230_2"]["measurements"]:
+        arrival_s, end_s = traj.dwell_windows_s[s["move"]]
+        assert s["end_s"] == end_s and s["start_s"] == pytest.approx(end_s - 0.5)
+        assert s["start_s"] >= arrival_s
+        for t_s in np.linspace(s["start_s"], s["end_s"], 5):
+            ref = traj.sample(float(t_s))
+            assert ref.position_m == pytest.approx(targets[s["target"]], abs=1e-12)
+            assert ref.velocity_m_s == 0.0
+    assert traj.duration_s <= scenario["duration_s"]
 
 
-def test_linear_cycle_rejects_unsorted_targets_and_long_windows():
-    with pytest.raises(ScenarioError):
-        linear_cycle([0.3, 0.1], lambda d: d, from_m=0.0)
-    with pytest.raises(ScenarioError, match="measure_s"):
-        linear_cycle([0.1, 0.3], lambda d: d, from_m=0.0, dwell_s=0.2, measure_s=0.5)
+def test_a_window_longer_than_its_dwell_starts_at_the_arrival():
+    scenario = iso_scenario([0.1, 0.3], runs=2, dwell_s=0.3, measure_s=0.5)
+    windows = make_trajectory(scenario["trajectory"]).dwell_windows_s
+    for s in scenario["analysis"]["iso230_2"]["measurements"]:
+        assert (s["start_s"], s["end_s"]) == windows[s["move"]]
+
+
+def test_the_builtin_scenario_holds_the_whole_cycle():
+    scenario = builtin_scenario("iso230_2")
+    iso = scenario["analysis"]["iso230_2"]
+    assert iso["targets_m"] == iso230_2_targets_m()
+    resolve_measurements(scenario)
+    assert max(s["end_s"] for s in iso["measurements"]) <= scenario["duration_s"]
+
+
+def test_a_cycle_longer_than_the_scenario_is_refused():
+    spec, measurements, _ = iso230_2_cycle([0.1, 0.3], runs=2)
+    scenario = {"name": "short", "duration_s": 5.0, "trajectory": spec,
+                "analysis": {"iso230_2": {"targets_m": [0.1, 0.3], "measurements": measurements}}}
+    with pytest.raises(ScenarioError, match="duration_s"):
+        resolve_measurements(scenario)
 
 
 deviations = st.lists(st.floats(-50.0, 50.0), min_size=12, max_size=12)

@@ -18,8 +18,9 @@ import numpy as np
 
 from ck_analysis import iso230_2
 from ck_analysis import metrics as m
-from ck_analysis.bag import BagData, read_bag
-from ck_analysis.signals import RunSignals, extract_signals, run_info, run_params, scenario_analysis
+from ck_analysis.bag import BagData, JointStateSeries, read_bag
+from ck_analysis.signals import RunSignals, extract_signals, find_topic, run_info, run_params, scenario_analysis
+from ck_contract import topics as t
 from ck_contract.derived import derive
 from ck_contract.errors import CkDriveError, ScenarioError
 from ck_contract.params import Params
@@ -27,6 +28,8 @@ from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
 GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2")
 DEFAULT_GROUPS = ("tracking", "preload")
+PROTECTION = "protection"
+"""Group computed for every run, whatever its scenario names: torque saturation and following error."""
 REVERSAL_WINDOW_S = 0.1
 """Window after (error) and either side of (lost motion) each reversal, s."""
 SETTLING_BAND_FRACTION = 0.02
@@ -276,6 +279,25 @@ _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
 }
 
 
+def _torque_limit_steps(bag: BagData, topic: str, joint: str, limit_Nm: float) -> float:
+    """How many recorded torque commands of ``joint`` sit at ±``limit_Nm`` (NaN without the topic)."""
+    key = find_topic(bag.topics, topic)
+    series = bag.topics[key] if key is not None else None
+    if not isinstance(series, JointStateSeries) or joint not in series.names:
+        return math.nan
+    return float(np.count_nonzero(np.abs(series.joint(joint)[2]) >= limit_Nm))
+
+
+def _protection(run: _Run, bag: BagData) -> dict[str, float]:
+    limit_Nm = float(run.params["motor.torque_limit_Nm"])
+    return {
+        "master_torque_limit_steps": _torque_limit_steps(bag, t.MASTER_TORQUE, t.MASTER_MOTOR, limit_Nm),
+        "slave_torque_limit_steps": _torque_limit_steps(bag, t.SLAVE_TORQUE, t.SLAVE_MOTOR, limit_Nm),
+        "following_error_peak_um": m.max_abs_error_um(run.servo_error_m),
+        "following_error_limit_um": float(run.params["protection.following_error_limit_m"]) * m.UM_PER_M,
+    }
+
+
 def _finite(group: str, values: dict[str, float], notes: list[str]) -> dict[str, float]:
     undefined = sorted(k for k, v in values.items() if not math.isfinite(v))
     if undefined:
@@ -296,6 +318,7 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
         **info,
         "drive": info["drive"] or str(params["control.drive"]),
         "complete": status.get("complete") == "true",
+        "stop_reason": status.get("reason", ""),
         "steps": 0,
     }
     notes: list[str] = []
@@ -316,6 +339,7 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
             result[group] = _finite(group, _COMPUTE[group](run), notes)
         except _UnsupportedError as exc:
             notes.append(f"{group}: not computed: {exc}")
+    result[PROTECTION] = _finite(PROTECTION, _protection(run, bag), notes)
     result.update(run.tables)
     result["notes"] = notes
     return result
@@ -325,8 +349,9 @@ def analyze_bag(path: str | Path) -> dict[str, Any]:
     """Analyse the run recorded in the MCAP file ``path``; a JSON-serialisable dict.
 
     Keys: ``bag``, ``truncated``, ``problem``, ``scenario``, ``drive``, ``executor``,
-    ``complete``, ``steps``, one dict of floats per computed group (``tracking``, ``reversal``,
-    ``disturbance``, ``preload``, ``iso230_2``), ``iso230_2_targets`` (per-target table, m)
+    ``complete``, ``stop_reason`` (why the run stopped early, from its ``run_status``), ``steps``,
+    one dict of floats per computed group (``tracking``, ``reversal``, ``disturbance``,
+    ``preload``, ``iso230_2``, and ``protection`` always), ``iso230_2_targets`` (per-target table, m)
     with ISO 230-2, and ``notes`` (what was left out and why). Raises only
     :class:`CkDriveError` subclasses (:class:`BagError`, :class:`ParameterError`,
     :class:`ScenarioError`).
@@ -350,6 +375,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
     ]
     if result.get("truncated"):
         lines.append(f"TRUNCATED: {result.get('problem') or 'the bag ends early'}")
+    if result.get("stop_reason"):
+        lines.append(f"STOPPED: {result['stop_reason']}")
     preload = result.get("preload")
     if preload and "min_kN" in preload:
         lines.append(
@@ -358,7 +385,7 @@ def format_summary(result: Mapping[str, Any]) -> str:
                if "command_min_kN" in preload else "")
         )
     lines.append(f"{'group':<12} {'metric':<28} {'value':>12}  unit")
-    for group in GROUPS:
+    for group in (*GROUPS, PROTECTION):
         for name, value in result.get(group, {}).items():
             lines.append(f"{group:<12} {name:<28} {value:>12.4g}  {_unit(name)}")
     lines.extend(f"note: {note}" for note in result.get("notes", ()))

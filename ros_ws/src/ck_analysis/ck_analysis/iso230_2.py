@@ -1,4 +1,8 @@
-"""ISO 230-2 evaluation of a linear axis: target positions, the standard test cycle, the statistics.
+"""ISO 230-2 evaluation of a linear axis: the statistics of the measured deviations.
+
+The target positions and the linear test cycle that runs play are built by
+``ck_contract.scenarios`` (``iso230_2_targets_m``, ``iso230_2_cycle``); their measurement
+windows are resolved by ``ck_drive.run_spec.resolve_measurements``.
 
 Notation (docs/metrics.md): target ``P_i``, run ``j``, approach direction ↑ (increasing x) or
 ↓; positional deviation ``x_ij = measured − target`` (m). All lengths are in metres.
@@ -15,17 +19,13 @@ Notation (docs/metrics.md): target ``P_i``, run ``j``, approach direction ↑ (i
 
 from __future__ import annotations
 
-import itertools
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from ck_contract.errors import ScenarioError
-
-GOLDEN_FRACTION = (math.sqrt(5.0) - 1.0) / 2.0
-"""Step of the pitch-phase sequence of the targets (golden ratio: the most irregular spacing)."""
 
 UP = "up"
 DOWN = "down"
@@ -142,93 +142,3 @@ def deviation_arrays(
         for d in (UP, DOWN)
     )
     return up, down, kept
-
-
-def target_positions_m(start_m: float, length_m: float, rack_pitch_m: float, per_metre: float = 5.0) -> list[float]:
-    """Target positions ``P_i = P_0 + (i − 1) p + r_i`` over ``[start_m, start_m + length_m]`` (m).
-
-    ``n = max(5, ceil(per_metre * length_m))`` targets; nominal spacing
-    ``p = (length − pitch) / (n − 1)`` from ``P_0 = start + pitch / 2``; the irregular offset
-    ``r_i ∈ [−pitch/2, pitch/2)`` puts target ``i`` at rack-pitch phase ``frac(i φ)``
-    (``φ`` the golden fraction), so the targets sample the tooth pitch at well-spread, distinct
-    phases and never alias with it. Raises :class:`ScenarioError` when the targets would not be
-    strictly increasing (``p <= pitch``).
-    """
-    n = max(5, math.ceil(per_metre * length_m - 1e-9))
-    spacing = (length_m - rack_pitch_m) / (n - 1)
-    if rack_pitch_m <= 0.0 or spacing <= rack_pitch_m:
-        raise ScenarioError(
-            f"ISO 230-2 targets over {length_m} m: {n} targets with rack pitch {rack_pitch_m} m need a spacing "
-            f"above the pitch; allowed: length_m > {rack_pitch_m * n:.4g} m"
-        )
-    targets = []
-    for i in range(n):
-        nominal = start_m + rack_pitch_m / 2.0 + i * spacing
-        phase_m = ((i + 1) * GOLDEN_FRACTION % 1.0) * rack_pitch_m
-        offset = (phase_m - nominal) % rack_pitch_m
-        targets.append(nominal + (offset - rack_pitch_m if offset >= rack_pitch_m / 2.0 else offset))
-    return targets
-
-
-@dataclass(frozen=True)
-class LinearCycle:
-    """A linear test cycle: moves for the trajectory, measurement windows for the analysis."""
-
-    moves: list[dict[str, float]]
-    measurements: list[dict[str, float | int | str]]
-    duration_s: float
-
-
-def linear_cycle(
-    targets_m: Sequence[float],
-    move_duration_s: Callable[[float], float],
-    *,
-    from_m: float,
-    runs: int = 5,
-    overshoot_m: float = 0.01,
-    dwell_s: float = 1.0,
-    measure_s: float = 0.5,
-    start_s: float = 0.0,
-) -> LinearCycle:
-    """The ISO 230-2 standard linear test cycle over sorted ``targets_m``.
-
-    The axis starts at ``from_m`` and first goes to ``P_1 − overshoot``. Each run then approaches
-    ``P_1 … P_m`` upwards with a dwell at each, goes to ``P_m + overshoot``, approaches
-    ``P_m … P_1`` downwards with a dwell at each and goes back to ``P_1 − overshoot``; overshoot
-    points have no dwell. Moves are ``{"to_m", "dwell_s"}``; the first starts at ``start_s``.
-    ``move_duration_s(distance_m)`` is the time (s) the trajectory takes for a move of that
-    length (pass the trajectory's own rule so the windows fit the reference). Each measurement
-    ``{"target", "direction", "run", "start_s", "end_s"}`` (``target`` a 0-based index into
-    ``targets_m``, ``run`` 0-based) is the last ``measure_s`` of its dwell.
-    """
-    targets = [float(p) for p in targets_m]
-    if runs < 2 or not targets or any(b <= a for a, b in itertools.pairwise(targets)):
-        raise ScenarioError("ISO 230-2 cycle needs strictly increasing targets and at least 2 runs")
-    if not 0.0 < measure_s <= dwell_s or overshoot_m <= 0.0:
-        raise ScenarioError(
-            f"ISO 230-2 cycle: measure_s = {measure_s}, dwell_s = {dwell_s}, overshoot_m = {overshoot_m}; "
-            "allowed: 0 < measure_s <= dwell_s, overshoot_m > 0"
-        )
-    low, high = targets[0] - overshoot_m, targets[-1] + overshoot_m
-    moves: list[dict[str, float]] = []
-    measurements: list[dict[str, float | int | str]] = []
-    position, clock = from_m, start_s
-
-    def move(to_m: float, dwell: float) -> float:
-        nonlocal position, clock
-        clock += move_duration_s(abs(to_m - position)) + dwell
-        position = to_m
-        moves.append({"to_m": to_m, "dwell_s": dwell})
-        return clock
-
-    move(low, 0.0)
-    passes = ((UP, range(len(targets)), high), (DOWN, range(len(targets) - 1, -1, -1), low))
-    for run in range(runs):
-        for direction, order, overshoot_to in passes:
-            for i in order:
-                end = move(targets[i], dwell_s)
-                measurements.append(
-                    {"target": i, "direction": direction, "run": run, "start_s": end - measure_s, "end_s": end}
-                )
-            move(overshoot_to, 0.0)
-    return LinearCycle(moves, measurements, clock - start_s)

@@ -44,6 +44,20 @@ _CLOCK = struct.Struct(f"<{_HEADER_SIZE}siI")
 _VECTOR3_PAIR = struct.Struct("<6d")
 
 
+STAMP_OFFSET = _HEADER_SIZE
+"""Byte offset of the stamp in every payload: ``sec`` (int32), then ``nanosec`` (uint32)."""
+JOINT_STATE_ARRAYS = ("position", "velocity", "effort")
+WRENCH_VECTORS = ("force_N", "torque_Nm")
+
+
+class Float64Run(NamedTuple):
+    """Where field ``name`` of a payload lies: ``count`` float64 values from byte ``offset``."""
+
+    name: str
+    offset: int
+    count: int
+
+
 class JointStateValues(NamedTuple):
     """Fields of a ``sensor_msgs/msg/JointState``; units are those the topic publishes."""
 
@@ -95,17 +109,31 @@ class JointStateEncoder:
         self._arrays_offset = _FRAME_OFFSET + len(fixed)
         self._structs: dict[tuple[int, int, int], struct.Struct] = {}
 
+    def float64_runs(self, lengths: tuple[int, int, int]) -> tuple[Float64Run, ...]:
+        """Where the values of :data:`JOINT_STATE_ARRAYS` lie in a message whose arrays have
+        ``lengths``; an empty array has no run."""
+        runs = []
+        offset = self._arrays_offset
+        for name, length in zip(JOINT_STATE_ARRAYS, lengths, strict=True):
+            offset += _UINT32.size
+            if length:
+                offset += _padding(offset, 8)
+                runs.append(Float64Run(name, offset, length))
+                offset += 8 * length
+        return tuple(runs)
+
     def _struct(self, lengths: tuple[int, int, int]) -> struct.Struct:
         """Struct of a whole message whose three float64 sequences have ``lengths``."""
         layout = f"<{_HEADER_SIZE}siI{len(self._fixed)}s"
         offset = self._arrays_offset
-        for length in lengths:
+        runs = {run.name: run for run in self.float64_runs(lengths)}
+        for name in JOINT_STATE_ARRAYS:
             layout += "I"
             offset += _UINT32.size
-            if length:
-                pad = _padding(offset, 8)
-                layout += f"{pad}x{length}d"
-                offset += pad + 8 * length
+            run = runs.get(name)
+            if run is not None:
+                layout += f"{run.offset - offset}x{run.count}d"
+                offset = run.offset + 8 * run.count
         compiled = self._structs[lengths] = struct.Struct(layout)
         return compiled
 
@@ -135,6 +163,11 @@ class WrenchStampedEncoder:
         frame += bytes(_padding(_FRAME_OFFSET + len(frame), 8))
         self._frame = frame
         self._struct = struct.Struct(f"<{_HEADER_SIZE}siI{len(frame)}s6d")
+
+    def float64_runs(self) -> tuple[Float64Run, Float64Run]:
+        """Where the values of :data:`WRENCH_VECTORS` (x, y, z each) lie in a message."""
+        force_offset = _FRAME_OFFSET + len(self._frame)
+        return Float64Run(WRENCH_VECTORS[0], force_offset, 3), Float64Run(WRENCH_VECTORS[1], force_offset + 24, 3)
 
     def encode(self, stamp_ns: int, force_N: Sequence[float], torque_Nm: Sequence[float]) -> bytes:
         """CDR payload of one message: stamp (ns), force (N) and torque (N·m) as x, y, z."""

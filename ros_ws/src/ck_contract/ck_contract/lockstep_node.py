@@ -120,8 +120,8 @@ class LockstepNode(Node):
                 self.step += 1
                 self._waiting_since = time.monotonic()
         except CkDriveError as exc:
+            # Raised by housekeeping: out of a callback, the executor would log it with its stack.
             self.failure = NodeFailure(self.role, str(exc))
-            raise self.failure from None
 
     def compute(self, k: int, inputs: dict[str, Any]) -> None:
         """Compute step ``k`` from its inputs (messages by topic; ``None`` before the run starts)."""
@@ -152,7 +152,10 @@ class LockstepNode(Node):
             pub.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def housekeeping(self) -> None:
-        """Barrier, start, timeout and intruder checks; at most every HOUSEKEEPING_S of wall time."""
+        """Raise a failure a step ran into; barrier, start, timeout and intruder checks at most
+        every HOUSEKEEPING_S of wall time."""
+        if self.failure is not None:
+            raise self.failure
         now = time.monotonic()
         if now - self._last_housekeeping < HOUSEKEEPING_S:
             return

@@ -7,6 +7,8 @@ before any node starts; cross-parameter checks follow in :func:`validate`.
 
 from __future__ import annotations
 
+import difflib
+import functools
 import math
 import re
 from collections.abc import Mapping
@@ -153,12 +155,16 @@ def default_params_path() -> Path:
     return Path(str(resources.files("ck_contract").joinpath("config", DEFAULT_FILE_NAME)))
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Params:
+def _flatten(tree: Mapping[str, Any], prefix: str = "", above: tuple[int, ...] = ()) -> Params:
+    """Dotted names of the leaves of ``tree``; ``above`` holds the ids of the mappings it is in."""
     flat: Params = {}
+    path = (*above, id(tree))
     for key, value in tree.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
-            flat.update(_flatten(value, name + "."))
+            if id(value) in path:
+                raise ParameterError(f"parameter group {name!r} contains itself (a YAML alias loop); allowed: a tree")
+            flat.update(_flatten(value, name + ".", path))
         else:
             flat[name] = value
     return flat
@@ -173,7 +179,9 @@ def read_params_file(path: str | Path) -> Params:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise ParameterError(f"parameter file {str(path)!r} does not exist") from None
+        raise ParameterError(
+            f"parameter file {str(path)!r} does not exist; allowed: an existing ROS 2 parameter YAML file"
+        ) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ParameterError(f"parameter file {str(path)!r} cannot be read: {exc}") from None
     return parse_params_text(text, source=repr(str(path)))
@@ -184,14 +192,21 @@ def parse_params_text(text: str, source: str = "parameter text") -> Params:
     in file order into one flat mapping of dotted names."""
     try:
         doc = yaml_load(text)
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: a date or an int the constructors refuse
         raise ParameterError(f"parameter file {source} is not valid YAML: {exc}") from None
+    except RecursionError:
+        raise ParameterError(
+            f"parameter file {source} is nested too deeply to read; allowed: parameter groups a few levels deep"
+        ) from None
     if not isinstance(doc, Mapping):
         raise ParameterError(f"parameter file {source} must map node names to 'ros__parameters' sections")
     flat: Params = {}
     for node, section in doc.items():
         if not isinstance(section, Mapping) or "ros__parameters" not in section:
-            raise ParameterError(f"parameter file {source}: section {node!r} has no 'ros__parameters' mapping")
+            raise ParameterError(
+                f"parameter file {source}: section {node!r} has no 'ros__parameters' mapping; "
+                "allowed: NODE: {ros__parameters: {GROUP: {NAME: VALUE}}}"
+            )
         body = section["ros__parameters"]
         if not isinstance(body, Mapping):
             raise ParameterError(f"parameter file {source}: {node!r}.ros__parameters must be a mapping")
@@ -207,7 +222,12 @@ def _coerce(name: str, value: Any, spec: Spec) -> Value:
     if kind is int and isinstance(value, int) and not is_bool:
         return value
     if kind is float and isinstance(value, (int, float)) and not is_bool:
-        return float(value)
+        try:
+            return float(value)
+        except OverflowError:  # an int beyond any float
+            raise ParameterError(
+                f"parameter {name!r} = {value!r} is out of range; allowed: {spec.allowed()}"
+            ) from None
     if kind is str and isinstance(value, str):
         return value
     raise ParameterError(
@@ -219,12 +239,14 @@ def check_value(name: str, value: Any) -> Value:
     """Check one value against the schema; return it coerced (int -> float where a float is due)."""
     spec = SCHEMA.get(name)
     if spec is None:
-        raise ParameterError(f"unknown parameter {name!r}; known parameters: see docs/parameters.md")
+        close = difflib.get_close_matches(str(name), SCHEMA, n=3)
+        hint = f" (closest: {', '.join(close)})" if close else ""
+        raise ParameterError(f"unknown parameter {name!r}; allowed: the names in docs/parameters.md{hint}")
     v = _coerce(name, value, spec)
     if spec.choices and v not in spec.choices:
         raise ParameterError(f"parameter {name!r} = {v!r}; allowed: {spec.allowed()}")
     if isinstance(v, (int, float)) and not isinstance(v, bool):
-        if not math.isfinite(v):
+        if isinstance(v, float) and not math.isfinite(v):
             raise ParameterError(f"parameter {name!r} = {v!r} is not finite; allowed: {spec.allowed()}")
         low_bad = spec.lo is not None and (v <= spec.lo if spec.lo_open else v < spec.lo)
         high_bad = spec.hi is not None and v > spec.hi
@@ -247,8 +269,24 @@ def validate(raw: Mapping[str, Any]) -> Params:
     params: Params = {name: check_value(name, raw[name]) for name in SCHEMA}
     from ck_contract.derived import cross_check  # local import: derived depends on this module
 
-    cross_check(params)
+    try:
+        cross_check(params)
+    except ParameterError as exc:
+        raise ParameterError(f"{exc}{_changes_note(params)}") from None
     return params
+
+
+@functools.cache
+def _default_values() -> Params:
+    return read_params_file(default_params_path())
+
+
+def _changes_note(params: Params) -> str:
+    """Which drive parameters differ from the CK61250 defaults: the inputs a failed cross-check
+    follows from (the ``run.`` group only chooses the scenario and never enters one)."""
+    defaults = _default_values()
+    changed = [name for name in SCHEMA if not name.startswith("run.") and params[name] != defaults.get(name)]
+    return f" (set apart from the CK61250 defaults: {', '.join(changed)})" if changed else ""
 
 
 def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Params:

@@ -6,22 +6,42 @@ metadata ``offered_qos_profiles`` in rosbag2's YAML); messages in zstd-compresse
 1 MiB; metadata records; summary with statistics, chunk and metadata indexes; footer.
 
 Crash safety: the bag is written to ``<path>.part`` and renamed to ``<path>`` by :meth:`close`.
-Each finished chunk reaches the operating system at once, so a killed process loses at most the
-chunk being built and leaves ``<path>.part`` without summary and footer, which
-:func:`ck_analysis.bag.read_bag` reports as truncated. A file at ``<path>`` is always complete.
+Each finished chunk (with its message indexes) reaches the operating system at once, so a killed
+process loses at most the chunk being built and leaves ``<path>.part`` without summary and
+footer, which :func:`ck_analysis.bag.read_bag` reports as truncated. A file at ``<path>`` is
+always complete.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import struct
 import sys
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import BinaryIO
 
+import zstandard
 from ament_index_python.packages import get_package_share_directory
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import Channel as ChannelRecord
+from mcap.records import (
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    McapRecord,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.writer import LIBRARY_IDENTIFIER, MCAP0_MAGIC
 
 from ck_contract.errors import BagError
 from ck_contract.topics import QOS, QosSpec
@@ -32,6 +52,7 @@ LIBRARY = f"ckdrive/{__version__}; {LIBRARY_IDENTIFIER}"
 SCHEMA_ENCODING = "ros2msg"
 MESSAGE_ENCODING = "cdr"
 CHUNK_SIZE_BYTES = 1024 * 1024
+MAGIC = MCAP0_MAGIC
 RUN_STATUS = "run_status"
 """Name of the metadata record :meth:`BagWriter.close` writes last."""
 
@@ -120,27 +141,23 @@ def offered_qos_yaml(qos: QosSpec = QOS) -> str:
 
 # --- writer ----------------------------------------------------------------------------------
 
+_MESSAGE = int(Opcode.MESSAGE)
+_MESSAGE_INDEX = int(Opcode.MESSAGE_INDEX)
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, record length, channel id, sequence, log time, publish time
+_MESSAGE_FIELDS_BYTES = _MESSAGE_HEAD.size - 9  # a message record's length without its data
+_MESSAGE_INDEX_HEAD = struct.Struct("<BQHI")  # opcode, record length, channel id, byte length of the entries
+_MESSAGE_INDEX_FIELDS_BYTES = _MESSAGE_INDEX_HEAD.size - 9
+_FOOTER_FIELDS = struct.Struct("<BQQQ")  # opcode, record length, summary start, summary offset start
+_FOOTER_LENGTH = 20  # record length of the footer: the two offsets and the summary CRC
+_NO_TIME_NS = 2**64 - 1
 
-class _FlushedFile:
-    """Binary file whose every write reaches the operating system at once.
 
-    ``mcap.Writer`` writes a finished chunk, its message indexes, a metadata record or the
-    summary with one call each, so flushing each write flushes the file after every chunk.
-    """
-
-    def __init__(self, file: BinaryIO) -> None:
-        self._file = file
-
-    def write(self, data: bytes) -> int:
-        written = self._file.write(data)
-        self._file.flush()
-        return written
-
-    def tell(self) -> int:
-        return self._file.tell()
-
-    def flush(self) -> None:
-        self._file.flush()
+def _serialised(*records: McapRecord) -> bytes:
+    """Bytes of ``records`` as the mcap library writes them (every record but messages and their indexes)."""
+    builder = RecordBuilder()
+    for record in records:
+        record.write(builder)
+    return builder.end()
 
 
 class _Channel:
@@ -151,6 +168,46 @@ class _Channel:
     def __init__(self, channel_id: int) -> None:
         self.id = channel_id
         self.sequence = 0
+
+
+class _Chunk:
+    """The chunk being built: its records, the time span (ns) of its messages and, per channel,
+    the flat ``(log time, offset)`` pairs of its message index, in the order channels first appear."""
+
+    __slots__ = ("end_ns", "indexes", "records", "start_ns")
+
+    def __init__(self) -> None:
+        self.records = bytearray()
+        self.indexes: dict[int, list[int]] = {}
+        self.start_ns = _NO_TIME_NS
+        self.end_ns = 0
+
+    def add_message(self, channel: _Channel, log_time_ns: int, publish_time_ns: int, data: bytes) -> None:
+        """Append one message record on ``channel`` (numbered with its next sequence number)."""
+        records = self.records
+        index = self.indexes.get(channel.id)
+        if index is None:
+            index = self.indexes[channel.id] = []
+        index += (log_time_ns, len(records))
+        records += _MESSAGE_HEAD.pack(
+            _MESSAGE, _MESSAGE_FIELDS_BYTES + len(data), channel.id, channel.sequence, log_time_ns, publish_time_ns
+        )
+        records += data
+        channel.sequence += 1
+        if log_time_ns < self.start_ns:
+            self.start_ns = log_time_ns
+        if log_time_ns > self.end_ns:
+            self.end_ns = log_time_ns
+
+    def message_indexes(self) -> list[tuple[int, bytes]]:
+        """``(channel id, MessageIndex record)`` of every channel with messages in the chunk."""
+        out = []
+        for channel_id, entries in self.indexes.items():
+            head = _MESSAGE_INDEX_HEAD.pack(
+                _MESSAGE_INDEX, _MESSAGE_INDEX_FIELDS_BYTES + 8 * len(entries), channel_id, 8 * len(entries)
+            )
+            out.append((channel_id, head + struct.pack(f"<{len(entries)}Q", *entries)))
+        return out
 
 
 def _checked_record(name: str, data: Mapping[str, str]) -> dict[str, str]:
@@ -187,6 +244,12 @@ class BagWriter:
     ``chunk_size_bytes``. Raises :class:`BagError`, naming the path, when ``path`` already exists
     or its folder is missing or not writable; nothing is written then. Every method raises
     :class:`BagError` when writing fails or the bag is closed.
+
+    Message records and their indexes are packed here with :mod:`struct` (the hot path: one call
+    per message); every other record is written with the mcap library's record classes. The
+    layout is the one ``mcap.writer.Writer`` produces: schemas and channels open the first chunk,
+    each chunk is followed by its message indexes, the summary repeats schemas and channels and
+    holds statistics, chunk and metadata indexes and their summary offsets.
     """
 
     def __init__(
@@ -206,19 +269,21 @@ class BagWriter:
         except OSError as exc:
             raise BagError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from None
         self._io_errors = _IoErrors(self.part_path)
-        self._writer = Writer(
-            _FlushedFile(self._file),
-            chunk_size=chunk_size_bytes,
-            compression=CompressionType.ZSTD,
-            enable_data_crcs=True,
-        )
-        self._schemas: dict[str, int] = {}
+        self._chunk_size_bytes = chunk_size_bytes
+        self._compressor = zstandard.ZstdCompressor()
+        self._offset = 0
+        self._data_crc = 0
+        self._chunk = _Chunk()
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._schemas: dict[str, Schema] = {}
+        self._channel_records: list[ChannelRecord] = []
         self._channels: dict[str, _Channel] = {}
         self._qos_yaml = offered_qos_yaml()
         with self._io_errors:
-            self._writer.start(profile=PROFILE, library=LIBRARY)
+            self._emit(MAGIC + _serialised(Header(profile=PROFILE, library=LIBRARY)))
             for name, data in records.items():
-                self._writer.add_metadata(name, data)
+                self._add_metadata(name, data)
 
     def _open_file(self) -> BinaryIO:
         """The ``.part`` file being written; BagError once the bag is closed."""
@@ -226,22 +291,66 @@ class BagWriter:
             raise BagError(f"bag {str(self.path)!r} is closed")
         return self._file
 
+    def _emit(self, data: bytes) -> None:
+        """Append ``data`` to the data section and hand it to the operating system at once."""
+        file = self._open_file()
+        file.write(data)
+        file.flush()
+        self._offset += len(data)
+        self._data_crc = zlib.crc32(data, self._data_crc)
+
+    def _add_metadata(self, name: str, data: dict[str, str]) -> None:
+        record = _serialised(Metadata(name=name, metadata=data))
+        self._metadata_indexes.append(MetadataIndex(offset=self._offset, length=len(record), name=name))
+        self._emit(record)
+
+    def _finish_chunk(self) -> None:
+        """Write the chunk being built, compressed, and its message indexes; start a new one.
+
+        A chunk without messages stays open (its schema and channel records go with the next).
+        """
+        chunk = self._chunk
+        if not chunk.indexes:
+            return
+        raw = bytes(chunk.records)
+        compressed = self._compressor.compress(raw)
+        record = _serialised(Chunk(
+            compression="zstd", data=compressed, message_start_time=chunk.start_ns,
+            message_end_time=chunk.end_ns, uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw),
+        ))
+        start = self._offset
+        offsets: dict[int, int] = {}
+        indexes = bytearray()
+        for channel_id, index in chunk.message_indexes():
+            offsets[channel_id] = start + len(record) + len(indexes)
+            indexes += index
+        self._emit(record + indexes)
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=chunk.start_ns, message_end_time=chunk.end_ns, chunk_start_offset=start,
+            chunk_length=len(record), message_index_offsets=offsets, message_index_length=len(indexes),
+            compression="zstd", compressed_size=len(compressed), uncompressed_size=len(raw),
+        ))
+        self._chunk = _Chunk()
+
     def add_topic(self, topic: str, msg_type: str) -> None:
         """Register ``topic`` with ``msg_type`` (``pkg/msg/Type``); BagError if already registered."""
         self._open_file()
         if topic in self._channels:
             raise BagError(f"bag {str(self.path)!r}: topic {topic!r} is already registered")
-        with self._io_errors:
-            schema_id = self._schemas.get(msg_type)
-            if schema_id is None:
-                definition = message_definition(msg_type).encode("utf-8")
-                schema_id = self._schemas[msg_type] = self._writer.register_schema(
-                    msg_type, SCHEMA_ENCODING, definition
-                )
-            channel_id = self._writer.register_channel(
-                topic, MESSAGE_ENCODING, schema_id, {"offered_qos_profiles": self._qos_yaml}
+        schema = self._schemas.get(msg_type)
+        if schema is None:
+            definition = message_definition(msg_type).encode("utf-8")
+            schema = self._schemas[msg_type] = Schema(
+                id=len(self._schemas) + 1, name=msg_type, encoding=SCHEMA_ENCODING, data=definition
             )
-        self._channels[topic] = _Channel(channel_id)
+            self._chunk.records += _serialised(schema)
+        channel = ChannelRecord(
+            id=len(self._channel_records) + 1, topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema.id,
+            metadata={"offered_qos_profiles": self._qos_yaml},
+        )
+        self._channel_records.append(channel)
+        self._chunk.records += _serialised(channel)
+        self._channels[topic] = _Channel(channel.id)
 
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
         """Append one CDR payload on ``topic``; times in ns (publish time defaults to log time).
@@ -252,14 +361,11 @@ class BagWriter:
         if channel is None:
             self._open_file()
             raise BagError(f"bag {str(self.path)!r}: topic {topic!r} is not registered (add_topic)")
-        sequence = channel.sequence
-        channel.sequence = sequence + 1
-        try:
-            self._writer.add_message(
-                channel.id, log_time_ns, data, log_time_ns if publish_time_ns is None else publish_time_ns, sequence
-            )
-        except OSError as exc:
-            raise _write_error(self.part_path, exc) from None
+        chunk = self._chunk
+        chunk.add_message(channel, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns, data)
+        if len(chunk.records) > self._chunk_size_bytes:
+            with self._io_errors:
+                self._finish_chunk()
 
     def write_metadata(self, name: str, data: Mapping[str, str]) -> None:
         """Write a metadata record ``name`` of str key/value pairs (not ``run_status``)."""
@@ -268,7 +374,36 @@ class BagWriter:
             raise BagError(f"metadata record {RUN_STATUS!r} is written by close()")
         record = _checked_record(name, data)
         with self._io_errors:
-            self._writer.add_metadata(name, record)
+            self._add_metadata(name, record)
+
+    def _summary(self, start: int) -> bytes:
+        """Summary section starting at byte ``start``, its summary offsets, and the footer."""
+        counts = {channel.id: channel.sequence for channel in self._channels.values() if channel.sequence}
+        statistics = Statistics(
+            message_count=sum(counts.values()), schema_count=len(self._schemas),
+            channel_count=len(self._channel_records), attachment_count=0,
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=min((c.message_start_time for c in self._chunk_indexes), default=0),
+            message_end_time=max((c.message_end_time for c in self._chunk_indexes), default=0),
+            channel_message_counts=counts,
+        )
+        groups = (
+            (Opcode.SCHEMA, list(self._schemas.values())), (Opcode.CHANNEL, self._channel_records),
+            (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        )
+        body = bytearray()
+        offsets = []
+        for opcode, group in groups:
+            data = _serialised(*group)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=start + len(body), group_length=len(data)))
+            body += data
+        offsets_start = start + len(body)
+        body += _serialised(*offsets)
+        footer_fields = _FOOTER_FIELDS.pack(Opcode.FOOTER, _FOOTER_LENGTH, start, offsets_start)
+        crc = zlib.crc32(footer_fields, zlib.crc32(body))
+        footer = Footer(summary_start=start, summary_offset_start=offsets_start, summary_crc=crc)
+        return bytes(body) + _serialised(footer)
 
     def close(self, status: Mapping[str, str]) -> Path:
         """Finish the bag and rename it to :attr:`path`, which is returned.
@@ -281,8 +416,11 @@ class BagWriter:
         if record.get("complete") not in ("true", "false"):
             raise BagError(f"run status needs complete='true' or 'false', got {record!r}")
         with self._io_errors:
-            self._writer.add_metadata(RUN_STATUS, record)
-            self._writer.finish()
+            self._finish_chunk()
+            self._add_metadata(RUN_STATUS, record)
+            data_end = _serialised(DataEnd(data_section_crc=self._data_crc))
+            file.write(data_end + self._summary(self._offset + len(data_end)) + MAGIC)
+            file.flush()
             os.fsync(file.fileno())
             file.close()
             self._file = None

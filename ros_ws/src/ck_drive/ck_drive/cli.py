@@ -141,13 +141,18 @@ COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenario
             "paper": _cmd_paper, "bench": _cmd_bench}
 
 
+def one_line(message: str) -> str:
+    """``message`` on one line: its lines (a YAML parser's, say) joined with '; '."""
+    return "; ".join(line.strip() for line in message.splitlines() if line.strip())
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ckdrive``; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
         return COMMANDS[args.command](args)
     except CkDriveError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

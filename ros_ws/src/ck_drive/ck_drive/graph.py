@@ -37,6 +37,8 @@ from ck_drive.run_spec import RunSpec
 NAMESPACE = "/ck"
 CHECK_EVERY_S = 0.05
 STOP_GRACE_S = 3.0
+START_TIMEOUT_S = 60.0
+"""Longest wait for the first complete step (s): node processes import, compile and discover first."""
 
 # Node executables: (package, executable), as `ros2 run PACKAGE EXECUTABLE` names them.
 EXECUTABLES: dict[str, tuple[str, str]] = {
@@ -130,7 +132,7 @@ class GraphRun:
             self.progress.update(done)
             if done != last_count:
                 last_count, last_progress = done, now
-            elif recorder.announced and now - last_progress > self.timeout_s + 2.0:
+            elif now - last_progress > (self.timeout_s + 2.0 if done else START_TIMEOUT_S):
                 raise CkDriveError(f"the run stalled: no step completed for {now - last_progress:.1f} s; "
                                    f"quiet topics: {quiet_topics(recorder)}")
         return recorder.steps_complete()

@@ -2,7 +2,8 @@
 
 It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised), takes the
 log time from the message stamp (sim time) and counts messages per topic: the run is complete
-when every topic holds one message per step.
+when every topic holds one message per step. The spin loop asks :attr:`RecorderNode.done` after
+every event, so completion is kept as a count of the topics still short of the last step.
 """
 
 from __future__ import annotations
@@ -39,26 +40,31 @@ class RecorderNode(Node):
         self.n_steps = n_steps(float(scenario["duration_s"]), float(self.params["control.period_s"]))
         self.writer = writer
         self.counts: dict[str, int] = {}
-        self._topic_of: dict[str, str] = {}
+        self._incomplete = len(t.TOPICS) if self.n_steps > 0 else 0
         self._subs = []
         for spec in t.TOPICS:
             # Record under the resolved name (namespace applied), as the graph sees it.
+            topic = self.resolve_topic_name(spec.name)
+            writer.add_topic(topic, spec.msg_type)
+            self.counts[topic] = 0
             sub = self.create_subscription(
-                messages.TOPIC_CLASSES[spec.name], spec.name, self._on_message(spec.name), messages.LOCKSTEP_QOS,
+                messages.TOPIC_CLASSES[spec.name], spec.name, self._on_message(topic), messages.LOCKSTEP_QOS,
                 raw=True,
             )
             self._subs.append(sub)
-            self._topic_of[spec.name] = sub.topic_name
-            writer.add_topic(sub.topic_name, spec.msg_type)
-            self.counts[sub.topic_name] = 0
         self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
         self._announced = False
 
-    def _on_message(self, name: str) -> Any:
+    def _on_message(self, topic: str) -> Any:
+        """Callback recording the payloads of ``topic`` (its resolved name)."""
+        write = self.writer.write
+        counts = self.counts
+
         def callback(data: bytes) -> None:
-            topic = self._topic_of[name]
-            self.writer.write(topic, stamp_ns_of_cdr(data), data)
-            self.counts[topic] += 1
+            write(topic, stamp_ns_of_cdr(data), data)
+            count = counts[topic] = counts[topic] + 1
+            if count == self.n_steps:
+                self._incomplete -= 1
 
         return callback
 
@@ -77,7 +83,7 @@ class RecorderNode(Node):
     @property
     def done(self) -> bool:
         """True when every topic holds one message per step."""
-        return all(c >= self.n_steps for c in self.counts.values())
+        return self._incomplete == 0
 
     def steps_complete(self) -> int:
         """Number of steps for which every topic has been recorded."""

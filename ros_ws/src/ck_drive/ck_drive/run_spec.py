@@ -51,7 +51,7 @@ def parse_set(items: list[str]) -> dict[str, Any]:
         name, text = item.split("=", 1)
         try:
             out[name.strip()] = params_mod.yaml_load(text)
-        except yaml.YAMLError:
+        except (yaml.YAMLError, ValueError):  # ValueError: a date or an int the constructors refuse
             out[name.strip()] = text
     return out
 
@@ -106,9 +106,9 @@ def check_bag_path(path: Path) -> None:
     if path.exists():
         raise BagError(f"bag path {str(path)!r} already exists; allowed: a new file")
     if not folder.is_dir():
-        raise BagError(f"bag folder {str(folder)!r} does not exist")
+        raise BagError(f"bag folder {str(folder)!r} does not exist; allowed: a path in an existing folder")
     if not os.access(folder, os.W_OK | os.X_OK):
-        raise BagError(f"bag folder {str(folder)!r} is not writable")
+        raise BagError(f"bag folder {str(folder)!r} is not writable; allowed: a folder this user may write to")
 
 
 def prepare(

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ck_contract.derived import derive
+from ck_slave_force_pkg.preload import PreloadScheduler
 
 DESIGN_THRUST_N = 50e3  # paper: maximum thrust of the axis
 RAPID_SPEED_M_S = 0.2  # paper: 12 m/min rapid traverse
@@ -156,10 +157,13 @@ def face_load_exponent(face_width_m: float, tooth_depth_m: float) -> float:
 
 
 def design_preload_N(p: Mapping[str, float | int | str | bool], thrust_N: float = DESIGN_THRUST_N) -> float:
-    """Preload the slave holds at a steady cutting force ``thrust_N`` (slave.preload_mode)."""
-    if p["slave.preload_mode"] == "fixed":
-        return float(p["slave.preload_fixed_N"])
-    return max(float(p["slave.preload_min_N"]), float(p["slave.preload_ratio"]) * thrust_N)
+    """Preload (N) the slave holds once a steady cutting force ``thrust_N`` is estimated: the
+    preload scheduler stepped until its rate limiter has settled."""
+    scheduler = PreloadScheduler(p)
+    previous, preload = math.nan, scheduler.initial_N
+    while preload != previous:
+        previous, preload = preload, scheduler.step(thrust_N)
+    return preload
 
 
 def strength_check(p: Mapping[str, float | int | str | bool], factors: LoadFactors | None = None,

@@ -5,8 +5,11 @@ Discrete time at ``control.period_s``: the plant is sampled exactly with its tor
 DOB estimate reaches the master one step late, as scheduled). Loop transfer functions are taken
 by breaking one feedback signal at one consumer with every other loop closed:
 
-- ``position``: the linear scale ``x`` into every law that reads it (master law and the scale-fed DOB),
-  with the speed PI, the slave force loop and the DOB compensation closed;
+- ``position``: scale position ``x`` into the master law's position controller, with the speed
+  PI, the slave force loop and the DOB (also reading the scale when scale-fed) closed: the outer
+  loop of the cascade, the one tuned for the phase-margin target;
+- ``scale``: the linear scale ``x`` into every law that reads it (master law and a scale-fed DOB):
+  the loop an injection into the scale signal measures (:mod:`ck_analysis.design.identify`);
 - ``speed``: master motor speed ``w_m`` into the master law's speed PI, position loop open
   (``Kp = 0``, the inner loop of the cascade on its own);
 - ``force``: slave mesh force ``F_s`` into the slave law (master loops and DOB closed);
@@ -30,7 +33,8 @@ from ck_analysis.design.plant_model import sampled_plant
 Params = Mapping[str, float | int | str | bool]
 
 LOOP_BREAKS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "position": ("x", ("master", "dob")),
+    "position": ("x", ("master",)),
+    "scale": ("x", ("master", "dob")),
     "speed": ("w_m", ("master",)),
     "force": ("F_s", ("slave",)),
     "dob": ("d_hat", ("master",)),

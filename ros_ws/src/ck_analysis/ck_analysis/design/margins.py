@@ -33,8 +33,8 @@ class Margins:
     lower_gain_margin_dB: float
 
 
-def _select(gm: np.ndarray, w180_Hz: np.ndarray, pm: np.ndarray, wc_Hz: np.ndarray) -> Margins:
-    """Pick the reported margins from all crossings (GM linear, PM deg, frequencies Hz)."""
+def select_margins(gm: np.ndarray, w180_Hz: np.ndarray, pm: np.ndarray, wc_Hz: np.ndarray) -> Margins:
+    """The reported margins from all crossings (GM linear, PM deg, frequencies Hz): see module text."""
     gm_dB = 20.0 * np.log10(gm)
     upper = np.flatnonzero(gm_dB > 0.0)
     lower = np.flatnonzero(gm_dB < 0.0)
@@ -60,8 +60,9 @@ def grid_Hz(sys: control.LTI, points: int = GRID_POINTS) -> np.ndarray:
     return np.geomspace(LOWEST_HZ, 0.4999 / sys.dt, points)
 
 
-def _phase_margin_deg(value: complex) -> float:
-    return float(np.remainder(np.degrees(np.angle(value)), 360.0) - 180.0)
+def phase_margin_deg(phase_deg: float | np.ndarray) -> float | np.ndarray:
+    """Phase margin (deg) of a loop phase ``∠L`` (deg): ``180° + ∠L`` wrapped to [-180°, 180°)."""
+    return np.remainder(phase_deg, 360.0) - 180.0
 
 
 def margins_grid(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
@@ -80,9 +81,9 @@ def margins_grid(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
     phase_crossings = [brentq(imaginary, f[i], f[i + 1])
                        for i in np.flatnonzero(np.diff(np.sign(values.imag)))
                        if values[i].real < 0.0]
-    pm = np.array([_phase_margin_deg(response(loop, np.array([fc]))[0]) for fc in crossings])
+    pm = phase_margin_deg(np.degrees(np.angle(response(loop, np.array(crossings)))))
     gm = np.array([1.0 / abs(response(loop, np.array([fp]))[0]) for fp in phase_crossings])
-    return _select(gm, np.array(phase_crossings), pm, np.array(crossings))
+    return select_margins(gm, np.array(phase_crossings), pm, np.array(crossings))
 
 
 def margins_control(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
@@ -90,7 +91,8 @@ def margins_control(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
     response (its spline-interpolated FRD on the same band), selected as :func:`margins_grid` does."""
     data = control.frd(loop, 2.0 * np.pi * grid_Hz(loop, points))
     gm, pm, _, w180, wc, _ = control.stability_margins(data, returnall=True)
-    return _select(np.asarray(gm), np.asarray(w180) / (2 * math.pi), np.asarray(pm), np.asarray(wc) / (2 * math.pi))
+    to_Hz = 1.0 / (2.0 * math.pi)
+    return select_margins(np.asarray(gm), np.asarray(w180) * to_Hz, np.asarray(pm), np.asarray(wc) * to_Hz)
 
 
 def bandwidth_Hz(closed: control.LTI, points: int = GRID_POINTS) -> float:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ck_analysis.design.gear_strength import DESIGN_THRUST_N, design_preload_N
 from ck_contract.derived import derive, mesh_frequency_Hz
 from ck_plant_pkg.lumped import branch_stiffness_N_per_m, lumped_model, natural_frequencies_Hz, static_stiffness_N_per_m
 
@@ -116,6 +117,8 @@ def paper_mode_comparison(p: Mapping[str, float | int | str | bool]) -> str:
     f1 = modes(p)[0].frequency_Hz
     rigid_rack = modes({**p, "rack.mount_stiffness_N_per_m": 1e13})[0].frequency_Hz
     ratio40 = modes({**p, "reducer.ratio": 40.0})[0].frequency_Hz
+    worst_N = DESIGN_THRUST_N + design_preload_N(p)
+    torque40_Nm = worst_N * d.pitch_radius_m / (40.0 * float(p["reducer.efficiency"]))
     return (
         f"first flexible mode {f1:.1f} Hz vs the paper's {PAPER_FIRST_MODE_HZ:.0f} Hz "
         f"({100.0 * (f1 / PAPER_FIRST_MODE_HZ - 1.0):+.0f} %). The paper gives no mass or stiffness data; "
@@ -124,6 +127,8 @@ def paper_mode_comparison(p: Mapping[str, float | int | str | bool]) -> str:
         f"{d.branch_mean_stiffness_N_per_m / 1e6:.0f} N/µm (reducer {d.reducer_stiffness_N_per_m / 1e6:.0f}, "
         f"mean mesh {d.mean_mesh_stiffness_N_per_m / 1e6:.0f}, rack mount "
         f"{float(p['rack.mount_stiffness_N_per_m']) / 1e6:.0f} N/µm in series). A rigid rack mount would give "
-        f"{rigid_rack:.1f} Hz and i = 40 {ratio40:.1f} Hz; i = 50 is kept so one motor can hold the thrust plus "
-        f"preload (REF §2 consistency warning: 120 Hz needs a low reflected inertia and a very stiff reducer)."
+        f"{rigid_rack:.1f} Hz and i = 40 {ratio40:.1f} Hz, but at i = 40 one motor would need {torque40_Nm:.0f} Nm "
+        f"to carry the {DESIGN_THRUST_N / 1e3:.0f} kN thrust plus preload "
+        f"(limit {float(p['motor.torque_limit_Nm']):.0f} Nm). "
+        f"REF §2 consistency warning: 120 Hz needs a low reflected inertia and a very stiff reducer."
     )

@@ -13,7 +13,8 @@ Each step fixes one group of gains from a target, with the loops tuned before it
    time is solved for ``baseline_phase_margin_deg`` and ``Kp`` for ``|L(jω_c)| = 1``; ``ω_c`` is the
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
-Steps 3-4 are repeated once, as each changes the loops the others see. Gains in SI as named.
+Steps 3-4 are repeated until no gain moves by more than 0.1 % (each changes the loop the
+other sees). Gains in SI as named.
 """
 
 from __future__ import annotations
@@ -27,14 +28,15 @@ from scipy.optimize import brentq
 
 from ck_analysis.design.control_laws import baseline_law
 from ck_analysis.design.loops import loop_transfer
-from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_grid, response
+from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_grid, phase_margin_deg, response
 from ck_analysis.design.plant_model import sampled_plant
 from ck_analysis.design.stiffness_modes import modes
 from ck_contract.derived import derive
 from ck_plant_pkg.lumped import branch_stiffness_N_per_m
 
 Params = Mapping[str, float | int | str | bool]
-PASSES = 2
+MAX_PASSES = 4
+PASS_TOLERANCE = 1e-3  # relative change of every gain that ends the passes
 SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
 
 
@@ -62,7 +64,8 @@ def speed_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     """Master speed PI from the crossover fraction of the first mode."""
     w_s = t.speed_crossover_fraction * 2.0 * math.pi * modes(p)[0].frequency_Hz
     inertia = derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2
-    return {"master.speed_gain_Nms_per_rad": w_s * inertia, "master.speed_integral_time_s": t.speed_integral_ratio / w_s}
+    return {"master.speed_gain_Nms_per_rad": w_s * inertia,
+            "master.speed_integral_time_s": t.speed_integral_ratio / w_s}
 
 
 def sync_gain(p: Params, t: TuningTargets) -> dict[str, float]:
@@ -120,7 +123,7 @@ def _pid_shape(p: Params, crossover_Hz: float, derivative_ratio: float, t: Tunin
 def _pid_phase_margin_deg(p: Params, crossover_Hz: float, derivative_ratio: float, t: TuningTargets) -> float:
     q = {**p, **_pid_shape(p, crossover_Hz, derivative_ratio, t)}
     value = response(loop_transfer(q, "baseline"), np.array([crossover_Hz]))[0]
-    return float(np.remainder(np.degrees(np.angle(value)), 360.0) - 180.0)
+    return float(phase_margin_deg(np.degrees(np.angle(value))))
 
 
 def _pid_at(p: Params, crossover_Hz: float, t: TuningTargets) -> dict[str, float]:
@@ -147,9 +150,12 @@ def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
     gains = {**speed_gains(p, t), **sync_gain(p, t)}
     w_s = gains["master.speed_gain_Nms_per_rad"] / (derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2)
     gains["master.position_gain_per_s"] = w_s / 4.0  # provisional, well inside the speed loop
-    for _ in range(PASSES):
+    for _ in range(MAX_PASSES):
+        before = dict(gains)
         gains.update(force_gains({**p, **gains}, t))
         gains.update(position_gain({**p, **gains}, t))
+        if all(abs(gains[k] / before[k] - 1.0) < PASS_TOLERANCE for k in before):
+            break
     gains.update(baseline_gains({**p, **gains}, t))
     return gains
 

@@ -58,16 +58,16 @@
     scale:
       resolution_m: 1.0e-7        # linear scale 0.1 um resolution (Heidenhain LB class)
     master:
-      position_gain_per_s: 300.0  # Kp position loop (set by ckdrive design tuner, 62 deg target)
+      position_gain_per_s: 66.5   # Kp position loop (ckdrive design tuner: 62 deg phase margin)
       velocity_ff: 0.95           # Kvff (paper)
       accel_ff: 0.0               # torque feedforward from reference acceleration, off as in the paper
-      speed_gain_Nms_per_rad: 4.0 # speed PI proportional gain on motor speed
-      speed_integral_time_s: 0.01 # speed PI integral time
+      speed_gain_Nms_per_rad: 5.51  # speed PI gain (ckdrive design tuner: crossover 0.25 x first mode)
+      speed_integral_time_s: 0.0278  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
       dob_compensation: true      # add the DOB estimate as torque feedforward
     slave:
-      force_gain: 0.5             # force-loop proportional gain (N of mesh force per N error, scaled to torque)
-      force_integral_time_s: 0.01 # force-loop integral time
-      speed_sync_gain_Nms_per_rad: 2.0  # speed coupling to the master motor (velocity averaging, FANUC tandem)
+      force_gain: 0.381           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: 50 Hz bandwidth)
+      force_integral_time_s: 0.000955  # force-loop integral time (ckdrive design tuner: 0.3 / (2 pi 50 Hz))
+      speed_sync_gain_Nms_per_rad: 4.76  # speed coupling to the master motor (ckdrive design tuner: damping 0.65 of the slave branch mode)
       preload_mode: adaptive      # fixed (FANUC/Heidenhain) or adaptive: max(min_N, ratio * |DOB estimate|)
       preload_fixed_N: 8000.0     # fixed-mode preload; paper runs show 5-10 kN
       preload_min_N: 5000.0       # adaptive floor (paper: 5-10 kN seen)
@@ -78,9 +78,9 @@
       nominal_mass_scale: 1.0     # nominal mass M_n = scale * (carriage + reflected motors)
       velocity_source: scale      # scale: differentiated linear scale; motor: master motor speed (unstable here, see ck_dob_pkg.stage)
     baseline:
-      kp_N_per_m: 2.0e+8           # PID proportional gain (set by the baseline tuner, 50 deg target)
-      ki_N_per_m_s: 4.0e+9         # PID integral gain
-      kd_Ns_per_m: 1.5e+6          # PID derivative gain
+      kp_N_per_m: 1.03e+7          # PID proportional gain (ckdrive design tuner: 50 deg phase margin, 6 dB gain margin)
+      ki_N_per_m_s: 9.53e+7        # PID integral gain (ckdrive design tuner: Ti = 4 / crossover)
+      kd_Ns_per_m: 4.31e+5         # PID derivative gain (ckdrive design tuner: lead for the 50 deg target)
       derivative_filter_Hz: 300.0 # first-order filter on the derivative
     protection:
       following_error_limit_m: 0.005  # drive trips when |x_ref - x_scale| exceeds it

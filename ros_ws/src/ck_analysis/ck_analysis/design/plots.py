@@ -1,0 +1,82 @@
+"""Bode plots of the design check (PNG, matplotlib Agg backend): loops, disturbance, identification."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ck_analysis.design.disturbance import UM_PER_KN, compliance_m_per_N
+from ck_analysis.design.identify import Identification
+from ck_analysis.design.loops import loop_transfer
+from ck_analysis.design.margins import Margins, grid_Hz, response
+
+Params = Mapping[str, float | int | str | bool]
+LOOP_TITLES = {
+    "position": "Master position loop (speed PI, slave force loop, DOB closed)",
+    "force": "Slave force loop (master loops and DOB closed)",
+    "baseline": "Baseline single-motor PID loop",
+}
+
+
+def _bode_axes(title: str) -> tuple[plt.Figure, tuple[plt.Axes, plt.Axes]]:
+    fig, (mag, ph) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+    fig.suptitle(title)
+    mag.set_ylabel("|L| (dB)")
+    ph.set_ylabel("∠L (deg)")
+    ph.set_xlabel("frequency (Hz)")
+    for ax in (mag, ph):
+        ax.grid(True, which="both", alpha=0.3)
+    return fig, (mag, ph)
+
+
+def loop_bode(p: Params, loop: str, margins: Margins, path: Path) -> None:
+    """Bode plot of one loop transfer function with its crossover and margins marked."""
+    sys = loop_transfer(p, loop)
+    f = grid_Hz(sys)
+    values = response(sys, f)
+    fig, (mag, ph) = _bode_axes(LOOP_TITLES[loop])
+    mag.semilogx(f, 20 * np.log10(np.abs(values)))
+    ph.semilogx(f, np.degrees(np.unwrap(np.angle(values))))
+    mag.axhline(0.0, color="k", lw=0.8)
+    for ax in (mag, ph):
+        ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
+                   label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
+        if np.isfinite(margins.phase_crossover_Hz):
+            ax.axvline(margins.phase_crossover_Hz, color="tab:red", ls=":",
+                       label=f"-180° at {margins.phase_crossover_Hz:.1f} Hz, GM {margins.gain_margin_dB:.1f} dB")
+    mag.legend(loc="lower left", fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def disturbance_bode(p: Params, path: Path) -> None:
+    """Compliance |x / F| of a carriage force with and without the DOB compensation."""
+    f = np.geomspace(0.1, 0.4999 / float(p["control.period_s"]), 800)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for dob, label in ((False, "without DOB compensation"), (True, "with DOB compensation")):
+        ax.loglog(f, np.abs(compliance_m_per_N(p, f, dob)) * UM_PER_KN, label=label)
+    ax.set_title("Carriage force to position error")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("|e / F| (µm/kN)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def identification_bode(ident: Identification, path: Path) -> None:
+    """Identified scale-loop lines over the linear model's response at the same lines."""
+    fig, (mag, ph) = _bode_axes("Scale loop at the excited lines: nonlinear plant vs linear model")
+    for values, style, label in ((ident.model, "x", "linear model"), (ident.measured, "o", "identified")):
+        mag.semilogx(ident.freqs_Hz, 20 * np.log10(np.abs(values)), style, ms=3, label=label)
+        ph.semilogx(ident.freqs_Hz, np.degrees(np.angle(values)), style, ms=3)
+    mag.axhline(0.0, color="k", lw=0.8)
+    mag.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,250 @@
+"""The design check of one parameter set: strength, stiffness and modes, loops, tuner, cross-check.
+
+:func:`run_design` assembles every result as a JSON-ready dict (SI units as the keys say; ``None``
+where a value is infinite or undefined, e.g. a gain margin of a loop that never reaches -180°)
+and writes the Bode plots; :func:`format_design` prints it for the terminal.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ck_analysis.design import plots
+from ck_analysis.design.disturbance import rejection_table
+from ck_analysis.design.gear_strength import strength_check
+from ck_analysis.design.identify import cross_check
+from ck_analysis.design.loops import LOOP_BREAKS, closed_loop, loop_transfer, spectral_radius
+from ck_analysis.design.margins import Margins, bandwidth_Hz, complementary, margins_control, margins_grid
+from ck_analysis.design.stiffness_modes import PAPER_FIRST_MODE_HZ, paper_mode_comparison, stiffness_report
+from ck_analysis.design.tuning import TuningTargets, check_targets, tune
+
+Params = Mapping[str, float | int | str | bool]
+TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
+PAPER = {"phase_margin_deg": 62.0, "gain_margin_dB": 12.0, "force_loop_bandwidth_Hz": 50.0,
+         "first_mode_Hz": PAPER_FIRST_MODE_HZ, "baseline_phase_margin_deg": 50.0}
+DEFINITIONS = {
+    "margins": "upper gain margin = smallest 1/|L| above 0 dB at a -180° crossing; phase margin = "
+               "180° + ∠L at the |L| = 1 crossing with the smallest |PM|; discrete loops at control.period_s",
+    "bandwidth": "first frequency where the closed loop L/(1+L) falls 3 dB below its low-frequency value",
+    "force_loop_bandwidth": "of the force feedback loop L/(1+L) broken at the slave mesh-force measurement; "
+                            "the command response with the preload feedforward is listed apart",
+    "rejection_ratio": "compliance |e/F| of a carriage force without the DOB compensation over the compliance "
+                       "with it, at one frequency",
+}
+
+
+def _json(value: Any) -> Any:
+    """JSON-ready copy: dataclasses and arrays to lists/dicts, non-finite floats to None."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _json(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, Mapping):
+        return {str(k): _json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_json(v) for v in value]
+    if isinstance(value, complex | np.complexfloating):
+        return {"magnitude": _json(abs(value)), "phase_deg": _json(math.degrees(np.angle(value)))}
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def round_sig(x: float, digits: int = TUNED_DIGITS) -> float:
+    """``x`` rounded to ``digits`` significant digits."""
+    return float(f"{x:.{digits - 1}e}")
+
+
+def _loops(p: Params) -> dict[str, dict[str, Any]]:
+    single = {**p, "control.drive": "single"}
+    out: dict[str, dict[str, Any]] = {}
+    for name in LOOP_BREAKS:
+        loop = loop_transfer(single if name == "baseline" else p, name)
+        margins = margins_grid(loop)
+        out[name] = {**dataclasses.asdict(margins), "bandwidth_Hz": bandwidth_Hz(complementary(loop)),
+                     "python_control": dataclasses.asdict(margins_control(loop))}
+    return out
+
+
+def _paper_rows(result: Mapping[str, Any], p: Params) -> list[dict[str, Any]]:
+    loops = result["loops"]
+    f1 = result["first_mode_Hz"]
+    base = loops["baseline"]
+    return [
+        {"quantity": "position loop phase margin", "unit": "deg", "ours": result["phase_margin_deg"],
+         "paper": PAPER["phase_margin_deg"],
+         "note": "the tuner's target: Kp is solved for it on this plant"},
+        {"quantity": "position loop gain margin", "unit": "dB", "ours": result["gain_margin_dB"],
+         "paper": PAPER["gain_margin_dB"],
+         "note": f"follows from 62° on this plant (-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz); "
+                 "the paper's plant is not published, so its 12 dB cannot be reproduced exactly"},
+        {"quantity": "force loop closed-loop bandwidth", "unit": "Hz", "ours": result["force_loop_bandwidth_Hz"],
+         "paper": PAPER["force_loop_bandwidth_Hz"],
+         "note": f"the tuner's target; it sits {f1 / result['force_loop_bandwidth_Hz']:.2f}x below our first mode "
+                 f"(paper: {PAPER_FIRST_MODE_HZ / 50.0:.1f}x) and is held by the speed coupling's damping "
+                 f"(force loop PM {loops['force']['phase_margin_deg']:.0f}°, "
+                 f"GM {loops['force']['gain_margin_dB']:.1f} dB)"},
+        {"quantity": "first structural resonance", "unit": "Hz", "ours": f1, "paper": PAPER["first_mode_Hz"],
+         "note": paper_mode_comparison(p)},
+        {"quantity": "baseline PID phase margin", "unit": "deg", "ours": base["phase_margin_deg"],
+         "paper": PAPER["baseline_phase_margin_deg"],
+         "note": f"reached at a {base['crossover_Hz']:.1f} Hz crossover: the single drive's resonance at "
+                 f"{base['phase_crossover_Hz']:.0f} Hz leaves {base['gain_margin_dB']:.1f} dB of gain margin"},
+    ]
+
+
+def _tuning(p: Params) -> dict[str, Any]:
+    gains = tune(p)
+    return {
+        "targets": dataclasses.asdict(TuningTargets()),
+        "gains": gains,
+        "gains_rounded": {k: round_sig(v) for k, v in gains.items()},
+        "parameter_file_matches": {k: math.isclose(float(p[k]), round_sig(v), rel_tol=1e-9) for k, v in gains.items()},
+    }
+
+
+def run_design(params: Params, json_path: str | Path | None = None, plots_dir: str | Path | None = None,
+               tune_gains: bool = True, identification: bool = True) -> dict[str, Any]:
+    """Design check of ``params``; optional JSON file and PNG plots. ``tune_gains`` adds the tuner's
+    gains (about half a minute), ``identification`` the nonlinear-plant cross-check (about 2 s)."""
+    p = dict(params)
+    stiff = stiffness_report(p)
+    strength = strength_check(p)
+    worst = max(strength.cases, key=lambda c: c.sigma_F_MPa)
+    loops = _loops(p)
+    position = loops["position"]
+    force_command = closed_loop(p, ["F_ref"], ["F_s"])
+    result: dict[str, Any] = {
+        "phase_margin_deg": position["phase_margin_deg"],
+        "gain_margin_dB": position["gain_margin_dB"],
+        "crossover_Hz": position["crossover_Hz"],
+        "force_loop_bandwidth_Hz": loops["force"]["bandwidth_Hz"],
+        "first_mode_Hz": stiff.modes[0].frequency_Hz,
+        "modes_Hz": [m.frequency_Hz for m in stiff.modes],
+        "static_stiffness_N_per_um": stiff.static_N_per_um,
+        "contact_ratio": strength.contact_ratio,
+        "sigma_F_MPa": worst.sigma_F_MPa,
+        "sigma_H_MPa": worst.sigma_H_MPa,
+        "safety_factor_F": worst.safety_factor_F,
+        "safety_factor_H": worst.safety_factor_H,
+        "strength_case": worst.name,
+        "overlap_ratio": strength.overlap_ratio,
+        "position_loop_bandwidth_Hz": position["bandwidth_Hz"],
+        "force_command_bandwidth_Hz": bandwidth_Hz(force_command),
+        "baseline_phase_margin_deg": loops["baseline"]["phase_margin_deg"],
+        "baseline_gain_margin_dB": loops["baseline"]["gain_margin_dB"],
+        "loops": loops,
+        "position_margins_by_feed": {
+            label: dataclasses.asdict(margins_grid(loop_transfer(p, "position", sign)))
+            for label, sign in (("+x feed", 1), ("-x feed", -1))
+        },
+        "stability": {
+            "dual_spectral_radius": spectral_radius(p),
+            "baseline_spectral_radius": spectral_radius({**p, "control.drive": "single"}),
+        },
+        "stiffness": stiff,
+        "strength": strength,
+        "disturbance_rejection": rejection_table(p),
+        "tuning_warnings": check_targets(p),
+        "definitions": DEFINITIONS,
+    }
+    result["stability"]["stable"] = max(result["stability"].values()) < 1.0
+    result["paper_comparison"] = _paper_rows(result, p)
+    ident = cross_check(p) if identification else {}
+    result["identification"] = ident
+    if tune_gains:
+        result["tuning"] = _tuning(p)
+    if plots_dir is not None:
+        result["plots"] = _write_plots(p, loops, ident, Path(plots_dir))
+    out = _json(result)
+    if json_path is not None:
+        Path(json_path).write_text(json.dumps(out, indent=2), encoding="utf-8")
+    return out
+
+
+def _write_plots(p: Params, loops: Mapping[str, Mapping[str, Any]], ident: Mapping[str, Any],
+                 folder: Path) -> list[str]:
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name in plots.LOOP_TITLES:
+        path = folder / f"bode_{name}.png"
+        q = {**p, "control.drive": "single"} if name == "baseline" else p
+        fields = {f.name: loops[name][f.name] for f in dataclasses.fields(Margins)}
+        plots.loop_bode(q, name, Margins(**fields), path)
+        written.append(str(path))
+    path = folder / "disturbance.png"
+    plots.disturbance_bode(p, path)
+    written.append(str(path))
+    for key, run in ident.items():
+        path = folder / f"identification_{key}.png"
+        plots.identification_bode(run, path)
+        written.append(str(path))
+    return written
+
+
+def _f(value: float | None, fmt: str) -> str:
+    return "n/a" if value is None else format(value, fmt)
+
+
+def format_design(result: Mapping[str, Any]) -> str:
+    """Terminal summary of a :func:`run_design` result."""
+    lines = ["CK61250 design check", "", "Gear pair (pinion on rack)"]
+    st = result["strength"]
+    lines.append(f"  contact ratio {result['contact_ratio']:.3f}, overlap ratio {result['overlap_ratio']:.3f}, "
+                 f"Lewis Y {st['lewis_Y']:.3f}, Y_F {st['form']['Y_F']:.3f}, Y_S {st['form']['Y_S']:.3f}")
+    for case in st["cases"]:
+        lines.append(
+            f"  {case['name']:<6} F_t {case['tangential_force_N'] / 1e3:5.1f} kN: "
+            f"Lewis {case['sigma_lewis_MPa']:5.0f} MPa, σ_F {case['sigma_F_MPa']:5.0f} MPa "
+            f"(S_F {case['safety_factor_F']:.2f}), σ_H {case['sigma_H_MPa']:5.0f} MPa "
+            f"(S_H {case['safety_factor_H']:.2f}), motor {case['motor_torque_Nm']:.0f} Nm")
+    sf = result["stiffness"]
+    lines += ["", "Stiffness and modes",
+              f"  {sf['formula']}: {result['static_stiffness_N_per_um']:.0f} N/µm "
+              f"(branch {sf['branch_N_per_m'] / 1e6:.0f} N/µm)"]
+    for mode in sf["modes"]:
+        lines.append(f"  {mode['frequency_Hz']:6.1f} Hz  {mode['description']}")
+    lo, hi = sf["mode_range_Hz"]
+    lines.append(f"  first mode over the mesh cycle: {lo:.1f}-{hi:.1f} Hz; mesh frequency at 12 m/min "
+                 f"{sf['mesh_frequency_Hz']:.2f} Hz")
+    for row in sf["mesh_table"]:
+        lines.append(f"    {row['harmonic']} x f_m = {row['frequency_Hz']:6.2f} Hz, nearest mode "
+                     f"{row['nearest_mode_Hz']:.1f} Hz (x{row['ratio']:.1f})")
+    lines += ["", "Loops (margins: GM dB / PM deg at crossover Hz; closed-loop bandwidth Hz)"]
+    for name, m in result["loops"].items():
+        lines.append(f"  {name:<9} GM {_f(m['gain_margin_dB'], '6.1f')}  PM {_f(m['phase_margin_deg'], '6.1f')} at "
+                     f"{_f(m['crossover_Hz'], '6.1f')} Hz  bandwidth {_f(m['bandwidth_Hz'], '6.1f')}")
+    stab = result["stability"]
+    lines.append(f"  closed-loop spectral radius: dual {stab['dual_spectral_radius']:.4f}, baseline "
+                 f"{stab['baseline_spectral_radius']:.4f} ({'stable' if stab['stable'] else 'UNSTABLE'})")
+    lines += ["", "Carriage force -> position error (µm/kN), with / without DOB, rejection ratio"]
+    for row in result["disturbance_rejection"]:
+        lines.append(f"  {row['freq_Hz']:5.1f} Hz: {row['with_dob_um_per_kN']:7.3f} / "
+                     f"{row['without_dob_um_per_kN']:7.3f}  ratio {row['rejection_ratio']:5.2f} "
+                     f"(ideal DOB {row['ideal_ratio']:.2f})")
+    if result["identification"]:
+        lines += ["", "Cross-check: scale loop identified on the nonlinear plant vs the linear model"]
+        for key, run in result["identification"].items():
+            mm, mo = run["measured_margins"], run["model_margins"]
+            lines.append(f"  {key}: PM {_f(mm['phase_margin_deg'], '.1f')} vs {_f(mo['phase_margin_deg'], '.1f')} deg, "
+                         f"GM {_f(mm['gain_margin_dB'], '.1f')} vs {_f(mo['gain_margin_dB'], '.1f')} dB, "
+                         f"max line error {run['max_phase_error_deg']:.1f} deg / {run['max_gain_error_dB']:.2f} dB")
+    if "tuning" in result:
+        lines += ["", "Tuner gains (3 significant digits; [differs]: the parameter file holds another value)"]
+        for name, value in result["tuning"]["gains_rounded"].items():
+            same = result["tuning"]["parameter_file_matches"][name]
+            lines.append(f"  {name} = {value:.3g}" + ("" if same else "  [differs]"))
+    for warning in result["tuning_warnings"]:
+        lines.append(f"  warning: {warning}")
+    lines += ["", "Against the paper"]
+    for row in result["paper_comparison"]:
+        lines.append(f"  {row['quantity']}: ours {_f(row['ours'], '.1f')} {row['unit']}, paper {row['paper']:g} "
+                     f"{row['unit']}. {row['note']}")
+    return "\n".join(lines)

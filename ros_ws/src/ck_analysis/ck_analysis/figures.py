@@ -1,0 +1,104 @@
+"""Figures of the paper report (PNG, matplotlib's Agg canvas), in the spirit of the paper's Figs. 6-9.
+
+Per run, :func:`run_figures` writes the three plots of :func:`ck_analysis.analyze.write_plots`
+(position against reference, error with the ±15 µm band, forces) and the error budget's parts
+over time. Across runs: :func:`comparison_figure` (dual against single drive, same scenario),
+:func:`shares_figure` (error shares beside the paper's Table 1) and :func:`sensitivity_figure`
+(max error against each source's level).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ck_analysis import metrics as m
+from ck_analysis.analyze import ACCURACY_BAND_M, write_plots
+from ck_analysis.bag import BagData
+from ck_analysis.budget import PARTS, SOURCES, ErrorBudget
+from ck_contract.errors import CkDriveError
+
+FIGURE_SIZE_IN = (9.0, 4.0)
+DPI = 120
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(path, dpi=DPI)
+    except OSError as exc:
+        raise CkDriveError(f"cannot write figure {str(path)!r}: {exc}") from None
+    return path
+
+
+def _band(ax: Any) -> None:
+    band_um = ACCURACY_BAND_M * m.UM_PER_M
+    for level in (-band_um, band_um):
+        ax.axhline(level, color="k", ls=":", lw=1)
+
+
+def budget_figure(budget: ErrorBudget, title: str, path: Path) -> Path:
+    """The positioning error and each part of its budget over time (µm), ±15 µm band."""
+    fig = Figure(figsize=(9.0, 5.0), layout="constrained")
+    ax = fig.add_subplot()
+    ax.plot(budget.time_s, budget.error_m * m.UM_PER_M, color="k", lw=1.2, label="positioning error")
+    for name in PARTS:
+        ax.plot(budget.time_s, budget.parts_m[name] * m.UM_PER_M, lw=0.8, label=name)
+    _band(ax)
+    ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Error budget, {title}")
+    ax.legend(ncols=4, fontsize="small")
+    return _save(fig, path)
+
+
+def run_figures(bag: BagData, result: Mapping[str, Any], budget: ErrorBudget | None, out_dir: Path) -> list[Path]:
+    """Position, error and force plots of one run, and its error budget when there is one."""
+    paths = write_plots(bag, result, out_dir)
+    if budget is not None:
+        stem = Path(str(result.get("bag") or "run")).stem
+        title = f"{result.get('scenario', '')} ({result.get('drive', '')} drive)"
+        paths.append(budget_figure(budget, title, out_dir / f"{stem}_budget.png"))
+    return paths
+
+
+def comparison_figure(traces: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str, path: Path) -> Path:
+    """Positioning error traces (label -> (time s, error m)) on one axis, ±15 µm band."""
+    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+    ax = fig.add_subplot()
+    for label, (time_s, error_m) in traces.items():
+        ax.plot(time_s, np.asarray(error_m) * m.UM_PER_M, lw=0.9,
+                label=f"{label} (max {m.max_abs_error_um(error_m):.1f} µm)")
+    _band(ax)
+    ax.set(xlabel="time (s)", ylabel="positioning error (µm)", title=title)
+    ax.legend()
+    return _save(fig, path)
+
+
+def shares_figure(shares_pct: Mapping[str, Mapping[str, float]], path: Path) -> Path:
+    """Grouped bars: for each of the five sources, the share (%) of every series (label -> shares)."""
+    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+    ax = fig.add_subplot()
+    x = np.arange(len(SOURCES))
+    width = 0.8 / max(len(shares_pct), 1)
+    for n, (label, shares) in enumerate(shares_pct.items()):
+        values = [shares.get(source, np.nan) for source in SOURCES]
+        ax.bar(x + (n - (len(shares_pct) - 1) / 2) * width, values, width, label=label)
+    ax.set_xticks(x, SOURCES)
+    ax.set(ylabel="share of the positioning error (%)", title="Error shares (paper Table 1)")
+    ax.legend()
+    return _save(fig, path)
+
+
+def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
+    """Max positioning error (µm) against the level of each source (0 absent, 1 nominal)."""
+    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+    ax = fig.add_subplot()
+    for source, curve in sources.items():
+        ax.plot(curve["levels"], curve["max_error_um"], "o-", label=source)
+    ax.set(xlabel="level of the source (0 absent, 1 nominal)", ylabel="max positioning error (µm)",
+           title="Sensitivity: one source at a time, accuracy_10s, dual drive")
+    ax.legend()
+    return _save(fig, path)

@@ -1,0 +1,256 @@
+"""``ckdrive bench``: real-time factors of the executors and of their messaging floors.
+
+Every measurement times the ``reversal_disturbance`` scenario (shortened to ``duration_s``),
+recorded to MCAP, at one control rate, with the RK4 substep held near 0.1 ms
+(:func:`substeps_for`). Each one runs in a fresh interpreter (``python -m ck_drive.bench
+MEASUREMENT_JSON``), so imports, compiled-kernel loading, discovery and memory are those of a
+real run; the executor's own run function is called there with a :class:`StepClock` as its
+progress, which notes the first step that completes.
+
+Numbers of one measurement (:func:`measure`):
+
+- ``whole_s``: wall time from starting the interpreter to its exit (imports, start-up, steps,
+  bag close, shutdown); ``rtf_whole`` = simulated s / ``whole_s``;
+- ``stepping_s``: wall time from the first completed step to the last; ``rtf_stepping`` =
+  simulated s of those steps / ``stepping_s``; ``us_per_step`` = ``stepping_s`` / those steps;
+- ``cpu_us_per_step``: CPU time of every process of the run (launcher and node processes, all
+  threads) over the same steps;
+- ``startup_s``: from calling the run function to the first completed step (node construction,
+  compiled kernels, discovery, start barrier);
+- ``rss_launcher_MB``, ``rss_node_MB``: peak resident set of the launcher and of the largest node
+  process (``processes`` only; the other executors run every node in the launcher).
+
+The floor of an executor (:mod:`ck_drive.floor`) is measured the same way; ``floor_ratio`` is
+``us_per_step`` of the run over that of its floor (minimum over the repeats of each).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ck_contract.errors import CkDriveError
+from ck_drive.progress import Progress
+
+SCENARIO = "reversal_disturbance"
+SUBSTEP_S = 1e-4
+"""RK4 substep the benchmark keeps at every control rate (s)."""
+VARIANTS = ("model", "floor")
+STATS = ("rtf_whole", "rtf_stepping", "us_per_step", "cpu_us_per_step", "startup_s", "rss_launcher_MB",
+         "rss_node_MB")
+_KIB_PER_MIB = 1024
+
+
+def substeps_for(rate_Hz: int) -> int:
+    """RK4 substeps per control period that keep the substep near :data:`SUBSTEP_S`."""
+    return max(1, round(1.0 / (rate_Hz * SUBSTEP_S)))
+
+
+class StepClock(Progress):
+    """A silent progress that notes when the first step completed: ``first`` = (wall s, steps,
+    CPU s of the run's processes), monotonic clock; None until a step completed."""
+
+    def __init__(self, n_steps: int, period_s: float) -> None:
+        super().__init__(n_steps, period_s, "bench", enabled=False)
+        self.first: tuple[float, int, float] | None = None
+
+    def update(self, steps_done: int) -> None:
+        if self.first is None and steps_done > 0:
+            self.first = (time.monotonic(), steps_done, cpu_s())
+
+
+def _child_pids() -> list[int]:
+    """Process ids of this process's children (every thread's)."""
+    pids: list[int] = []
+    for task in Path("/proc/self/task").iterdir():
+        pids += [int(p) for p in (task / "children").read_text().split()]
+    return pids
+
+
+def _live_children_cpu_s() -> float:
+    """CPU time (user + system, s) used so far by the children still running."""
+    tick_s = 1.0 / os.sysconf("SC_CLK_TCK")
+    total = 0.0
+    for pid in _child_pids():
+        try:
+            fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue  # exited meanwhile: counted by the rusage of children
+        total += (int(fields[11]) + int(fields[12])) * tick_s  # utime, stime
+    return total
+
+
+def cpu_s() -> float:
+    """CPU time (s) of this process (all threads) and its children, reaped or running."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    reaped = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + reaped.ru_utime + reaped.ru_stime + _live_children_cpu_s()
+
+
+def _run_function(executor: str, variant: str) -> Callable[..., int]:
+    """The run function of ``executor`` (``direct``, ``composed``, ``processes``) or of its floor."""
+    if variant == "floor":
+        from ck_drive.floor import FLOOR_RUNS
+
+        return FLOOR_RUNS[executor]
+    if executor == "direct":
+        from ck_drive.direct import run_direct
+
+        return run_direct
+    from ck_drive import graph
+
+    return graph.run_composed if executor == "composed" else graph.run_processes
+
+
+def measure(executor: str, variant: str, rate_Hz: int, duration_s: float, folder: Path) -> dict[str, Any]:
+    """One run in this process (see the module docstring); its bag and scenario go to ``folder``."""
+    from ck_contract.scenarios import builtin_scenario
+    from ck_drive.bag_writer import BagWriter
+    from ck_drive.run_spec import prepare
+
+    scenario = {**builtin_scenario(SCENARIO), "duration_s": duration_s}
+    scenario_file = folder / "scenario.json"
+    scenario_file.write_text(json.dumps(scenario), encoding="utf-8")
+    spec = prepare(SCENARIO, executor=executor, scenario_file=str(scenario_file), bag_path=folder / "run.mcap",
+                   overrides={"control.period_s": 1.0 / rate_Hz, "plant.substeps": substeps_for(rate_Hz)})
+    period_s = float(spec.params["control.period_s"])
+    clock = StepClock(spec.n_steps, period_s)
+    writer = BagWriter(spec.bag_path, metadata=spec.metadata)
+    start = time.monotonic()
+    steps = _run_function(executor, variant)(spec, writer, clock)
+    end, end_cpu_s = time.monotonic(), cpu_s()
+    writer.close({"complete": "true", "steps": str(steps)})
+    if clock.first is None or steps < spec.n_steps:
+        raise CkDriveError(f"{executor} {variant} run at {rate_Hz} Hz completed {steps} of {spec.n_steps} steps")
+    first_s, first_steps, first_cpu_s = clock.first
+    stepped = steps - first_steps
+    if stepped == 0:  # every step completed before the first look: no stepping window of its own
+        first_s, stepped, first_cpu_s = start, steps, 0.0
+    stepping_s = end - first_s
+    return {
+        "steps": steps,
+        "sim_s": steps * period_s,
+        "substeps": int(spec.params["plant.substeps"]),
+        "stepping_s": stepping_s,
+        "rtf_stepping": stepped * period_s / stepping_s,
+        "us_per_step": stepping_s / stepped * 1e6,
+        "cpu_us_per_step": (end_cpu_s - first_cpu_s) / stepped * 1e6,
+        "startup_s": first_s - start,
+        "rss_launcher_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / _KIB_PER_MIB,
+        "rss_node_MB": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / _KIB_PER_MIB,
+    }
+
+
+def _measure_in_child(executor: str, variant: str, rate_Hz: int, duration_s: float) -> dict[str, Any]:
+    """:func:`measure` in a fresh interpreter, plus ``whole_s`` and ``rtf_whole``."""
+    request = {"executor": executor, "variant": variant, "rate_Hz": rate_Hz, "duration_s": duration_s}
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-m", "ck_drive.bench", json.dumps(request)],
+                          capture_output=True, text=True, check=False)
+    whole_s = time.monotonic() - start
+    if done.returncode != 0:
+        lines = (done.stderr or done.stdout).strip().splitlines()
+        raise CkDriveError(f"bench run {request} failed: {lines[-1] if lines else f'exit code {done.returncode}'}")
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    return {**request, **result, "whole_s": whole_s, "rtf_whole": result["sim_s"] / whole_s}
+
+
+def _summary(runs: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
+    """Minimum, median and maximum of every :data:`STATS` number over ``runs``."""
+    return {
+        name: {"min": min(values), "median": statistics.median(values), "max": max(values)}
+        for name, values in ((name, [r[name] for r in runs]) for name in STATS)
+    }
+
+
+def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: list[str]) -> dict[str, Any]:
+    """Measure every executor at every rate ``repeats`` times, each with its floor.
+
+    Returns ``machine`` (CPUs, load), ``config``, every single measurement in ``runs`` and, per
+    executor and rate, ``results``: the min/median/max of each number for the run (``model``) and
+    for its floor (``floor``), and ``floor_ratio`` (run ``us_per_step`` over floor ``us_per_step``,
+    minima).
+    """
+    from ck_drive.run_spec import EXECUTORS
+
+    unknown = sorted(set(executors) - set(EXECUTORS))
+    if unknown or not executors:
+        raise CkDriveError(f"executors {unknown or executors!r}; allowed: {', '.join(EXECUTORS)}")
+    if repeats < 1 or duration_s <= 0 or not rates_Hz or min(rates_Hz) <= 0:
+        raise CkDriveError(f"repeats {repeats}, duration {duration_s} s, rates {rates_Hz} Hz; allowed: "
+                           "repeats >= 1, duration > 0, one or more rates > 0")
+    runs: list[dict[str, Any]] = []
+    results: list[dict[str, Any]] = []
+    for executor in executors:
+        for rate_Hz in rates_Hz:
+            by_variant = {variant: [_measure_in_child(executor, variant, rate_Hz, duration_s) for _ in range(repeats)]
+                          for variant in VARIANTS}
+            runs += by_variant["model"] + by_variant["floor"]
+            summary = {variant: _summary(measured) for variant, measured in by_variant.items()}
+            results.append({
+                "executor": executor, "rate_Hz": rate_Hz, "substeps": substeps_for(rate_Hz), **summary,
+                "floor_ratio": summary["model"]["us_per_step"]["min"] / summary["floor"]["us_per_step"]["min"],
+            })
+    return {
+        "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": sys.version.split()[0]},
+        "config": {"scenario": SCENARIO, "duration_s": duration_s, "repeats": repeats, "rates_Hz": list(rates_Hz),
+                   "executors": list(executors), "substep_s": SUBSTEP_S},
+        "runs": runs,
+        "results": results,
+    }
+
+
+def _table_row(row: dict[str, Any]) -> dict[str, str]:
+    """Cells of one executor and rate: best of the repeats (highest RTF, shortest times), median step time."""
+    model, floor = row["model"], row["floor"]
+    node_MB = f"{model['rss_node_MB']['max']:.0f}" if row["executor"] == "processes" else "-"
+    return {
+        "executor": row["executor"],
+        "rate Hz": f"{row['rate_Hz']}",
+        "RTF whole": f"{model['rtf_whole']['max']:.2f}",
+        "RTF stepping": f"{model['rtf_stepping']['max']:.2f}",
+        "us/step min": f"{model['us_per_step']['min']:.1f}",
+        "us/step median": f"{model['us_per_step']['median']:.1f}",
+        "CPU us/step": f"{model['cpu_us_per_step']['min']:.1f}",
+        "floor us/step": f"{floor['us_per_step']['min']:.1f}",
+        "run/floor": f"{row['floor_ratio']:.2f}",
+        "start-up s": f"{model['startup_s']['min']:.2f}",
+        "RSS MB launcher/node": f"{model['rss_launcher_MB']['max']:.0f}/{node_MB}",
+    }
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    """The results of :func:`run_bench` as a text table, with the conditions they were measured in."""
+    rows = [_table_row(row) for row in result["results"]]
+    titles = list(rows[0]) if rows else []
+    widths = {title: max(len(title), *(len(row[title]) for row in rows)) for title in titles}
+    lines = ["  ".join(title.rjust(widths[title]) for title in titles)]
+    lines += ["  ".join(row[title].rjust(widths[title]) for title in titles) for row in rows]
+    machine, config = result["machine"], result["config"]
+    lines.append(
+        f"{config['scenario']}, {config['duration_s']:g} s simulated, MCAP on, {config['repeats']} repeats; "
+        f"{machine['cpus']} CPUs, load average {machine['load_average_1min']:.1f}. RTF = simulated s / wall s "
+        "(whole: interpreter start to exit; stepping: first to last step)."
+    )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m ck_drive.bench REQUEST_JSON``: one :func:`measure`, printed as JSON on stdout's last line."""
+    request = json.loads((sys.argv if argv is None else argv)[1])
+    with tempfile.TemporaryDirectory(prefix="ckdrive-bench-") as folder:
+        result = measure(**request, folder=Path(folder))
+    print(json.dumps(result), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,186 @@
+"""Messaging floor of the lockstep graph: the same message pattern with no model work.
+
+A floor run has the nodes, topics, gating, start barrier and recording of a real run, and
+publishes on every topic the payloads of the same size, every value zero: its speed is the
+fastest the messaging of an executor allows, and ``run time / floor time`` is what the models
+add. One floor per executor:
+
+- ``direct``: the step loop writes the zero contents of every topic to the bag, no model;
+- ``composed``: floor nodes of the five roles and the recorder in one process, one executor;
+- ``processes``: one OS process per floor node, each started as ``python -m ck_drive.floor ROLE
+  --ros-args ...`` by wrapper executables in a temporary install base (:func:`floor_install_base`,
+  the ``CKDRIVE_INSTALL_BASE`` that :func:`ck_drive.graph.run_processes` starts from).
+"""
+
+from __future__ import annotations
+
+import os
+import stat
+import sys
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+from unittest import mock
+
+from ck_contract import records, wiring
+from ck_contract import topics as t
+from ck_contract.lockstep_node import LockstepNode, spin_standalone
+from ck_contract.records import JointFields, WrenchFields
+from ck_plant_pkg.plant_node import PlantNode
+
+if TYPE_CHECKING:  # the executor side is imported by the run functions: a floor node process needs none of it
+    from ck_drive.bag_writer import BagWriter
+    from ck_drive.progress import Progress
+    from ck_drive.run_spec import RunSpec
+
+RunFunction = Callable[["RunSpec", "BagWriter", "Progress"], int]
+
+
+class _Zeros:
+    """Stands for the plant's outputs and the reference sample: every attribute reads 0.0."""
+
+    def __getattr__(self, _name: str) -> float:
+        return 0.0
+
+
+_ZEROS = _Zeros()
+ZERO_CONTENTS: dict[str, JointFields | WrenchFields | None] = {
+    t.CLOCK: None,
+    t.PLANT_STATE: records.plant_state(_ZEROS),
+    t.MASTER_MESH_FORCE: records.master_mesh(_ZEROS),
+    t.SLAVE_MESH_FORCE: records.slave_mesh(_ZEROS),
+    t.ERROR_SOURCES_TOPIC: records.error_sources(_ZEROS),
+    t.CUTTING_FORCE: records.carriage_force(0.0),
+    t.DOB_ESTIMATE: records.carriage_force(0.0),
+    t.MASTER_TORQUE: records.torque_command(t.MASTER_MOTOR, 0.0),
+    t.MASTER_REFERENCE: records.reference(_ZEROS),
+    t.SLAVE_TORQUE: records.torque_command(t.SLAVE_MOTOR, 0.0),
+    t.PRELOAD_COMMAND: records.preload(0.0),
+}
+"""Contents of every topic with the shape the models give it (names, array lengths, frame) and zero values."""
+
+
+def publish_zeros(node: LockstepNode, k: int) -> None:
+    """Publish the zero contents of every output of ``node``'s role, stamped ``t_k``."""
+    for topic in wiring.OUTPUTS[node.role]:
+        fields = ZERO_CONTENTS[topic]
+        if fields is None:
+            node.publish_clock(k)
+        elif isinstance(fields, JointFields):
+            node.publish_joints(topic, k, fields)
+        else:
+            node.publish_wrench(topic, k, fields)
+
+
+class FloorNode(LockstepNode):
+    """A model node's role without its model: gates on the role's inputs, publishes zeros."""
+
+    def compute(self, k: int, inputs: dict[str, Any]) -> None:
+        """Publish the zero contents of step ``k``."""
+        publish_zeros(self, k)
+
+
+class FloorPlantNode(PlantNode):
+    """The plant's role without integration: its start barrier, then zeros for ``t_0 .. t_N-1``."""
+
+    def publish_outputs(self, k: int) -> None:
+        """Publish the zero contents of the plant's outputs at ``t_k``."""
+        publish_zeros(self, k)
+
+    def compute(self, k: int, inputs: dict[str, Any]) -> None:
+        """Step ``k``'s inputs are in: publish ``t_k+1``, as the plant does after integrating."""
+        if k + 1 < self.n_steps:
+            self.publish_outputs(k + 1)
+
+
+def floor_node(role: str, **node_kwargs: Any) -> LockstepNode:
+    """The floor node of ``role`` (one of :data:`ck_contract.wiring.MODEL_NODES`)."""
+    if role == t.PLANT_NODE:
+        return FloorPlantNode(**node_kwargs)
+    return FloorNode(role, **node_kwargs)
+
+
+def run_direct_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
+    """The direct executor's loop writing every topic's zero contents; returns the steps written."""
+    from ck_drive.direct import BagSink
+
+    sink = BagSink(writer, float(spec.params["control.period_s"]))
+    contents = list(ZERO_CONTENTS.items())
+    for k in range(spec.n_steps):
+        for topic, fields in contents:
+            sink(k, topic, fields)
+        progress.update(k + 1)
+    return spec.n_steps
+
+
+def run_composed_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
+    """The five floor nodes and the recorder in this process on one EventsExecutor, as
+    :func:`ck_drive.graph.run_composed` runs the model nodes; returns the steps completed."""
+    from rclpy.experimental import EventsExecutor
+
+    from ck_drive.graph import NAMESPACE, GraphRun, ros_context
+    from ck_drive.recorder_node import RecorderNode
+
+    run = GraphRun(spec, writer, progress)
+    try:
+        with ros_context(run.lease, run.params_path) as context:
+            kw = {"context": context, "namespace": NAMESPACE}
+            recorder = RecorderNode(writer, **kw)
+            nodes = [floor_node(role, **kw) for role in wiring.MODEL_NODES]
+            executor = EventsExecutor(context=context)
+            for node in [recorder, *nodes]:
+                executor.add_node(node)
+            try:
+                return run.spin(executor, recorder, nodes, lambda: None)
+            finally:
+                executor.shutdown()
+                for node in [recorder, *nodes]:
+                    node.destroy_node()
+    finally:
+        run.close()
+
+
+def floor_install_base(folder: Path) -> Path:
+    """Write, under ``folder``, an install base whose node executables start floor nodes.
+
+    ``<folder>/<package>/lib/<package>/<executable>`` execs ``python -m ck_drive.floor ROLE``
+    with this interpreter and the executable's arguments; returns ``folder``.
+    """
+    from ck_drive.graph import EXECUTABLES
+
+    for role, (package, executable) in EXECUTABLES.items():
+        path = folder / package / "lib" / package / executable
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m ck_drive.floor {role} "$@"\n', encoding="utf-8")
+        path.chmod(path.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    return folder
+
+
+def run_processes_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
+    """:func:`ck_drive.graph.run_processes` starting the floor nodes; returns the steps completed."""
+    from ck_drive.graph import run_processes
+
+    with tempfile.TemporaryDirectory(prefix="ckdrive-floor-") as folder:
+        base = floor_install_base(Path(folder))
+        with mock.patch.dict(os.environ, {"CKDRIVE_INSTALL_BASE": str(base)}):
+            return run_processes(spec, writer, progress)
+
+
+FLOOR_RUNS: dict[str, RunFunction] = {
+    "direct": run_direct_floor, "composed": run_composed_floor, "processes": run_processes_floor,
+}
+"""The floor run of each executor."""
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m ck_drive.floor ROLE --ros-args ...``: one floor node, run as a node executable is."""
+    args = sys.argv if argv is None else argv
+    role = args[1]
+    if role not in wiring.MODEL_NODES:
+        raise SystemExit(f"error: role {role!r}; allowed: {', '.join(wiring.MODEL_NODES)}")
+    raise SystemExit(spin_standalone(lambda: floor_node(role), args))
+
+
+if __name__ == "__main__":
+    main()

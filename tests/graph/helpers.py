@@ -1,0 +1,112 @@
+"""What the graph tests share: launching ``ckdrive run``, watching its processes, reading its bag."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
+STOP_TIMEOUT_S = 10.0
+
+
+def _stat_fields(pid: int) -> tuple[str, list[str]] | None:
+    """Command name and the fields after it of ``/proc/<pid>/stat``; None once the process is gone."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return stat[stat.index("(") + 1:stat.rindex(")")], stat[stat.rindex(")") + 2:].split()
+
+
+def children_of(pid: int) -> dict[int, str]:
+    """pid -> command name of every live process whose parent is ``pid``."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        fields = _stat_fields(int(entry.name))
+        if fields is not None and int(fields[1][1]) == pid and fields[1][0] != "Z":
+            out[int(entry.name)] = fields[0]
+    return out
+
+
+def alive(pid: int) -> bool:
+    """True while process ``pid`` exists and is not a zombie."""
+    fields = _stat_fields(pid)
+    return fields is not None and fields[1][0] != "Z"
+
+
+def start_run(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
+              extra: tuple[str, ...] = (), executor: str = "processes") -> subprocess.Popen[str]:
+    """``ckdrive run SCENARIO --executor EXECUTOR --bag BAG EXTRA...`` as a child of this process."""
+    return subprocess.Popen(
+        [CKDRIVE, "run", scenario, "--executor", executor, "--bag", str(bag), "--no-progress", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=None if env is None else dict(env),
+    )
+
+
+def stop_run(launcher: subprocess.Popen[str]) -> None:
+    """End ``launcher`` and every node process it started, whatever state they are in."""
+    kids = children_of(launcher.pid)
+    if launcher.poll() is None:
+        launcher.kill()
+    launcher.communicate(timeout=STOP_TIMEOUT_S)
+    deadline = time.monotonic() + STOP_TIMEOUT_S
+    while any(alive(pid) for pid in kids) and time.monotonic() < deadline:
+        time.sleep(0.1)  # the nodes receive SIGTERM when their launcher dies
+    for pid, name in kids.items():
+        fields = _stat_fields(pid)
+        if fields is not None and fields[0] == name and fields[1][0] != "Z":
+            os.kill(pid, signal.SIGKILL)
+
+
+@contextmanager
+def launched(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
+             extra: tuple[str, ...] = (), executor: str = "processes") -> Iterator[subprocess.Popen[str]]:
+    """:func:`start_run`, stopped with :func:`stop_run` when the block exits."""
+    launcher = start_run(bag, scenario, env, extra, executor)
+    try:
+        yield launcher
+    finally:
+        stop_run(launcher)
+
+
+def wait_for_nodes(launcher: subprocess.Popen[str], bag: Path, n: int = 5, timeout_s: float = 60.0) -> dict[int, str]:
+    """Wait until the launcher has its node processes and the run has recorded some steps."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        kids = children_of(launcher.pid)
+        part = bag.with_name(bag.name + ".part")
+        if len(kids) >= n and part.exists() and part.stat().st_size > 200_000:
+            return kids
+        assert launcher.poll() is None, launcher.communicate()
+        time.sleep(0.1)
+    raise AssertionError("the run did not start recording in time")
+
+
+def run_status(bag: Path) -> dict[str, str]:
+    """The ``run_status`` metadata record of a closed bag, read through its summary."""
+    with open(bag, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        return dict(next(m for m in reader.iter_metadata() if m.name == "run_status").metadata)
+
+
+def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
+    """(log time, CDR bytes) of every message, per topic, read with CRC validation."""
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open(path, "rb") as f:
+        for _schema, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
+            out.setdefault(channel.topic, []).append((message.log_time, message.data))
+    for msgs in out.values():
+        msgs.sort(key=lambda m: m[0])
+    return out

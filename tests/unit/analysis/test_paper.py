@@ -1,0 +1,134 @@
+"""The paper report: tables and text from a known results dict, and a small run of the machinery."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ck_analysis import paper_report as rep
+from ck_analysis.paper import plan_jobs, run_paper
+from ck_analysis.sensitivity import SOURCES
+from ck_contract.errors import ParameterError, ScenarioError
+
+
+def fake_results() -> dict:
+    """Two drives on accuracy_10s and step, a sensitivity study, a budget; values chosen by hand."""
+    runs = {
+        "accuracy_10s_dual": {"scenario": "accuracy_10s", "drive": "dual", "complete": True, "sim_s": 10.0,
+                              "wall_s": 3.0, "analysis": {"tracking": {"max_abs_error_um": 15.0,
+                                                                       "rms_error_um": 6.3}, "notes": []},
+                              "budget": {f"{s}_share_pct": 20.0 for s in SOURCES}},
+        "accuracy_10s_single": {"scenario": "accuracy_10s", "drive": "single", "complete": True,
+                                "analysis": {"tracking": {"max_abs_error_um": 60.0}, "notes": []}},
+        "step_dual": {"scenario": "step", "drive": "dual", "complete": True,
+                      "analysis": {"tracking": {"settling_time_ms": 10.0, "overshoot_pct": 20.0}, "notes": []}},
+        "step_single": {"scenario": "step", "drive": "single", "complete": False, "reason": "tripped",
+                        "analysis": {"tracking": {"overshoot_pct": 50.0},
+                                     "notes": ["tracking: undefined for this recording, left out: settling_time_ms"]}},
+    }
+    shares = {"thermal": 50.0, "control": 30.0, "geometric": 0.0, "elastic": 0.0, "vibration": 20.0}
+    sensitivity = {"sources": {s: {"share_pct": shares[s], "trace_share_pct": shares[s], "delta_max_um": shares[s] / 5}
+                               for s in SOURCES}}
+    return {"executor": "direct", "jobs": 2, "wall_s": 12.0, "first_mode_Hz": 91.6, "runs": runs,
+            "sensitivity": sensitivity}
+
+
+def records(tables: list[rep.Table], title_start: str) -> list[dict]:
+    return next(t for t in tables if t.title.startswith(title_start)).records
+
+
+def by_quantity(rows: list[dict], quantity: str) -> dict:
+    return next(r for r in rows if r["quantity"] == quantity)
+
+
+def test_table_1_puts_each_share_beside_the_papers():
+    rows = records(rep.build_tables(fake_results()), "Table 1")
+    assert [r["source"] for r in rows] == list(SOURCES)
+    thermal = rows[0]
+    assert (thermal["paper_pct"], thermal["share_pct"], thermal["budget_share_pct"]) == (38.0, 50.0, 20.0)
+    assert thermal["delta_max_um"] == 10.0
+    assert thermal["difference"].startswith("1.32 times the paper's value.")
+    assert rows[1]["difference"].startswith("1.36 times")
+
+
+def test_value_rows_say_how_ours_stands_against_the_paper():
+    tables = rep.build_tables(fake_results())
+    table6 = records(tables, "Table 6")
+    assert by_quantity(table6, "max positioning error, 10 s cycle")["ours"] == 15.0
+    assert by_quantity(table6, "RMS positioning error, 10 s cycle")["difference"].startswith("Agrees with the paper")
+    assert by_quantity(table6, "ISO 230-2 accuracy A")["difference"].startswith("Not in this report")
+    table3 = records(tables, "Table 3")
+    assert by_quantity(table3, "settling time, step")["difference"].startswith("2 times the paper's value.")
+    assert by_quantity(table3, "max tracking error, sine")["paper_text"] == "≤ 15"
+
+
+def test_table_7_compares_both_drives_in_the_same_scenario():
+    rows = records(rep.build_tables(fake_results()), "Table 7")
+    error = by_quantity(rows, "max positioning error, 10 s cycle")
+    assert (error["ours_single"], error["ours_dual"], error["ours_ratio"], error["paper_ratio"]) == (60.0, 15.0, 4.0,
+                                                                                                      3.0)
+    assert "The paper's baseline is 3 times its dual drive, ours 4 times." in error["difference"]
+    settling = by_quantity(rows, "settling time, step")
+    assert settling["ours_single"] is None and "Not computed for one of the drives" in settling["difference"]
+    assert by_quantity(rows, "max reversal error")["difference"].startswith("Not in this report")
+
+
+@pytest.mark.parametrize(("paper", "ours", "bound", "said"), [
+    (10.0, None, False, "Not computed"),
+    (None, 3.0, False, "The paper gives no number."),
+    (15.0, 14.0, True, "Within the paper's limit."),
+    (15.0, -16.0, True, "Above the paper's limit of 15 µm."),
+    (10.0, 10.9, False, "Agrees with the paper within 10 %."),
+    (10.0, 25.0, False, "2.5 times the paper's value."),
+    (10.0, -5.0, False, "Differs from the paper's 10 µm in sign or from zero."),
+])
+def test_verdict(paper, ours, bound, said):
+    assert rep.verdict(paper, ours, "µm", bound).startswith(said)
+
+
+def test_report_text_holds_every_table_the_runs_and_their_notes():
+    results = fake_results()
+    tables = rep.build_tables(results)
+    text = rep.render_report(results, tables, ["figures/error_shares.png", "figures/other.png"])
+    for number in ("1", "3", "4", "5", "6", "7"):
+        assert f"### Table {number}:" in text
+    assert "docs/metrics.md" in text and "91.6 Hz" in text
+    assert "![figures/error_shares.png](figures/error_shares.png)" in text
+    assert text.index("error_shares.png") < text.index("## Where we differ")  # shown with Table 1
+    assert "## All other figures" in text and "figures/other.png" in text
+    assert "| step_single | step | single | no |" in text and "tripped; tracking: undefined" in text
+    assert "\\|x_tool − x_ref\\|" in text  # a bar inside a cell is escaped
+
+
+def test_plan_runs_the_longest_first_and_adds_the_sensitivity_runs():
+    jobs = plan_jobs(["step", "iso230_2"], sensitivity=True)
+    names = [j.name for j in jobs]
+    assert names[:2] == ["iso230_2_dual", "iso230_2_single"]
+    assert {"step_dual", "step_single", "accuracy_10s_dual", "sensitivity_control_only"} <= set(names)
+    assert not any(j.figures for j in jobs if j.name.startswith("sensitivity_"))
+    assert [j.name for j in plan_jobs(["step"], sensitivity=False)] == ["step_dual", "step_single"]
+
+
+def test_small_run_writes_bags_figures_report_and_results(tmp_path: Path):
+    results = run_paper(tmp_path, jobs=2, show_progress=False, scenarios=("step",), sensitivity=False)
+    assert set(results["runs"]) == {"step_dual", "step_single"}
+    for name, run in results["runs"].items():
+        assert (tmp_path / run["bag"]).is_file() and run["bag"] == f"bags/{name}.mcap"
+        assert run["analysis"]["scenario"] == "step" and run["drive"] == name.split("_")[1]
+        assert "tracking" in run["analysis"] and "control_share_pct" in run["budget"]
+    figures = results["figures"]
+    assert "figures/step_dual_vs_single.png" in figures and "figures/step_dual_budget.png" in figures
+    assert all((tmp_path / f).read_bytes().startswith(b"\x89PNG") for f in figures)
+    assert json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["runs"].keys() == results["runs"].keys()
+    report = (tmp_path / "report.md").read_text(encoding="utf-8")
+    assert "### Table 7:" in report and "| step_dual | step | dual |" in report
+
+
+@pytest.mark.parametrize(("kwargs", "error"), [({"executor": "ros"}, ParameterError), ({"jobs": 0}, ParameterError),
+                                               ({"scenarios": ("nope",)}, ScenarioError)])
+def test_bad_inputs_are_refused_before_any_run(tmp_path: Path, kwargs, error):
+    with pytest.raises(error, match="allowed"):
+        run_paper(tmp_path / "out", show_progress=False, **kwargs)
+    assert not (tmp_path / "out").exists()
