@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ck_contract.derived import derive, initial_preload_N
+from ck_contract.derived import derive
 from ck_contract.params import Value
 from ck_master_ctrl_pkg.trajectory import RefSample
 
@@ -50,27 +50,32 @@ class MasterController:
         self._accel_ff_Nm_per_m_s2 = float(params["master.accel_ff"]) * d.total_mass_kg * r_m / ratio
         self._dob_Nm_per_N = -r_m / ratio if params["master.dob_compensation"] else 0.0
         self._torque_limit_Nm = float(params["motor.torque_limit_Nm"])
-        # Bumpless start: the speed integral holds the torque that balances the initial preload.
-        self._initial_integral_rad_s = initial_preload_N(params) * r_m / ratio / self._kv_Nms_per_rad
+        self._Nm_per_N = r_m / ratio
         self.reset()
 
     def reset(self) -> None:
-        """Return to the state at step 0: the speed integral holds the preload's holding torque
-        ``F_p r / i`` (so the run starts at rest), the saturation flag is clear."""
-        self._integral_rad_s = self._initial_integral_rad_s
+        """Clear the speed integral and the saturation flag (state at step 0)."""
+        self._integral_rad_s = 0.0
         self.saturated = False
 
     def step(
-        self, ref: RefSample, scale_position_m: float, motor_speed_rad_s: float, dob_estimate_N: float
+        self, ref: RefSample, scale_position_m: float, motor_speed_rad_s: float, dob_estimate_N: float,
+        preload_N: float = 0.0,
     ) -> float:
         """Torque command (Nm) from the reference, the scale position (m), the master motor speed
-        (rad/s) and the disturbance estimate (N, external force on the carriage along +x)."""
+        (rad/s), the disturbance estimate (N, external force on the carriage along +x) and the
+        slave's preload command (N).
+
+        Force-position decoupling: the master adds the holding torque ``F_p r / i`` of the preload
+        the slave pulls with, so a preload change is not a load its position loop must reject.
+        """
         v_cmd_m_s = self._kp_per_s * (ref.position_m - scale_position_m) + self._kvff * ref.velocity_m_s
         speed_error_rad_s = v_cmd_m_s * self._motor_rad_per_m - motor_speed_rad_s
         raw_Nm = (
             self._kv_Nms_per_rad * (speed_error_rad_s + self._integral_rad_s)
             + self._accel_ff_Nm_per_m_s2 * ref.accel_m_s2
             + self._dob_Nm_per_N * dob_estimate_N
+            + self._Nm_per_N * preload_N
         )
         limit = self._torque_limit_Nm
         torque_Nm = min(max(raw_Nm, -limit), limit)

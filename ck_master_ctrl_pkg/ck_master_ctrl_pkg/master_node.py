@@ -12,7 +12,7 @@ from ck_master_ctrl_pkg.stage import MasterStage
 
 
 class MasterNode(LockstepNode):
-    """Publishes τ_m,k and x_ref(t_k) from the plant state at k and d̂_{k-1}."""
+    """Publishes τ_m,k and x_ref(t_k) from the plant state at k, d̂_{k-1} and F_p,{k-1}."""
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(t.MASTER_NODE, **node_kwargs)
@@ -22,11 +22,13 @@ class MasterNode(LockstepNode):
         """Publish the reference and the torque command of step k."""
         state = inputs[t.PLANT_STATE]
         dob = inputs[t.DOB_ESTIMATE]
+        preload = inputs[t.PRELOAD_COMMAND]
         torque_Nm, ref = self.stage.step(
             k,
             state.position[PLANT_INDEX[t.CARRIAGE_SCALE]],
             state.velocity[PLANT_INDEX[t.MASTER_MOTOR]],
             None if dob is None else dob.wrench.force.x,
+            None if preload is None else preload.wrench.force.x,
         )
         self.publish_joints(t.MASTER_REFERENCE, k, records.reference(ref))
         self.publish_joints(t.MASTER_TORQUE, k, records.torque_command(t.MASTER_MOTOR, torque_Nm))

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from ck_contract.derived import initial_preload_N
 from ck_contract.errors import CkDriveError
 from ck_contract.timebase import time_s
 from ck_master_ctrl_pkg.baseline import BaselinePid
@@ -31,13 +32,16 @@ class MasterStage:
         self._dual = params["control.drive"] == "dual"
         self._master = MasterController(params)
         self._baseline = BaselinePid(params)
+        self._initial_preload_N = initial_preload_N(params)
 
     def step(
-        self, k: int, scale_position_m: float, master_speed_rad_s: float, dob_prev_N: float | None
+        self, k: int, scale_position_m: float, master_speed_rad_s: float, dob_prev_N: float | None,
+        preload_prev_N: float | None,
     ) -> tuple[float, RefSample]:
         """Torque command (Nm) and the reference sample of step ``k``.
 
-        ``dob_prev_N`` is the DOB estimate of step ``k-1`` (``None`` at ``k = 0``: 0 N).
+        ``dob_prev_N`` and ``preload_prev_N`` are the DOB estimate and the slave's preload command
+        of step ``k-1``; at ``k = 0`` they are 0 N and the preload the run starts with.
         Raises :class:`FollowingErrorTrip` when the following error exceeds its limit.
         """
         ref = self._trajectory.sample(time_s(k, self._period_s))
@@ -49,7 +53,8 @@ class MasterStage:
             )
         if self._dual:
             torque_Nm = self._master.step(
-                ref, scale_position_m, master_speed_rad_s, 0.0 if dob_prev_N is None else dob_prev_N
+                ref, scale_position_m, master_speed_rad_s, 0.0 if dob_prev_N is None else dob_prev_N,
+                self._initial_preload_N if preload_prev_N is None else preload_prev_N,
             )
         else:
             torque_Nm = self._baseline.step(ref, scale_position_m)

@@ -224,6 +224,15 @@ def mesh_forces_N(y: np.ndarray, p: np.ndarray) -> tuple[float, float]:
 
 
 @njit(cache=True, error_model="numpy")
+def output_forces(y: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float]:
+    """What the plant publishes of state ``y`` besides the states: master and slave mesh forces (N,
+    :func:`mesh_forces_N`), guide friction (N, :func:`carriage_friction_N`) and the rack pitch
+    error under the master pinion (m, :func:`rack_offset_m`), in one call from Python."""
+    master_N, slave_N = mesh_forces_N(y, p)
+    return master_N, slave_N, carriage_friction_N(y[Y_V], p), rack_offset_m(y[Y_X], 0.0, p)[0]
+
+
+@njit(cache=True, error_model="numpy")
 def derivatives(
     y: np.ndarray, master_cmd_Nm: float, slave_cmd_Nm: float, cutting_force_N: float, p: np.ndarray, dydt: np.ndarray
 ) -> None:

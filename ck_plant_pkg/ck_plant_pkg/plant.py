@@ -159,31 +159,30 @@ class DrivePlant:
     def outputs(self, k: int) -> PlantOutputs:
         """Outputs at step ``k`` (the current state), with the elastic error of the last cutting force."""
         self._check_step(k)
-        y = self.state
-        p = self._p
+        y = self.state.tolist()
         t_s = time_s(k, self._period_s)
-        x_m = float(y[dyn.Y_X])
-        master_N, slave_N = dyn.mesh_forces_N(y, p)
+        x_m = y[dyn.Y_X]
+        master_N, slave_N, friction_N, geometric_m = dyn.output_forces(self.state, self._p)
         thermal_m = thermal_error_m(x_m, t_s, *self._thermal)
         elastic_m = elastic_error_m(self._cutting_force_N, self._structure_N_per_m)
         unquantised_m = x_m - thermal_m + elastic_m
         scale_m = quantise_m(unquantised_m, self._resolution_m)
         return PlantOutputs(
             t_s=t_s,
-            master_angle_rad=float(y[dyn.Y_THETA_M]),
-            master_speed_rad_s=float(y[dyn.Y_OMEGA_M]),
-            master_torque_Nm=float(y[dyn.Y_TAU_M]),
-            slave_angle_rad=float(y[dyn.Y_THETA_S]),
-            slave_speed_rad_s=float(y[dyn.Y_OMEGA_S]),
-            slave_torque_Nm=float(y[dyn.Y_TAU_S]),
+            master_angle_rad=y[dyn.Y_THETA_M],
+            master_speed_rad_s=y[dyn.Y_OMEGA_M],
+            master_torque_Nm=y[dyn.Y_TAU_M],
+            slave_angle_rad=y[dyn.Y_THETA_S],
+            slave_speed_rad_s=y[dyn.Y_OMEGA_S],
+            slave_torque_Nm=y[dyn.Y_TAU_S],
             carriage_position_m=x_m,
-            carriage_velocity_m_s=float(y[dyn.Y_V]),
+            carriage_velocity_m_s=y[dyn.Y_V],
             scale_position_m=scale_m,
             master_mesh_force_N=master_N,
             slave_mesh_force_N=slave_N,
-            friction_force_N=dyn.carriage_friction_N(float(y[dyn.Y_V]), p),
+            friction_force_N=friction_N,
             thermal_error_m=thermal_m,
-            geometric_error_m=dyn.rack_offset_m(x_m, 0.0, p)[0],
+            geometric_error_m=geometric_m,
             elastic_error_m=elastic_m,
             scale_quantisation_m=scale_m - unquantised_m,
         )

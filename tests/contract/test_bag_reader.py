@@ -29,7 +29,7 @@ from ck_drive.bag_writer import BagWriter
 
 STEPS = 400
 PERIOD_NS = 1_000_000
-CHUNK_BYTES = 4096
+CHUNK_BYTES = 8192
 METADATA = {"ckdrive": {"drive": "dual"}}
 STATUS = {"complete": "true", "reason": "", "steps": str(STEPS)}
 PLANT = "/ck/plant/joint_states"

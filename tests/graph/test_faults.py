@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import alive, run_status, start_run, wait_for_nodes
+from helpers import alive, launched, run_status, wait_for_nodes
 
 from ck_analysis.bag import read_bag
 
@@ -26,37 +26,34 @@ def check_incomplete_bag(bag: Path, reason_has: str) -> None:
 @pytest.mark.parametrize("victim", ["master_node", "plant_node"])
 def test_kill_9_of_a_node_stops_the_run_and_names_it(tmp_path: Path, victim: str) -> None:
     bag = tmp_path / "run.mcap"
-    launcher = start_run(bag)
-    kids = wait_for_nodes(launcher, bag)
-    pid = next(p for p, name in kids.items() if name.startswith(victim[:15]))
-    os.kill(pid, signal.SIGKILL)
-    killed_at = time.monotonic()
-    try:
+    with launched(bag) as launcher:
+        kids = wait_for_nodes(launcher, bag)
+        pid = next(p for p, name in kids.items() if name.startswith(victim[:15]))
+        os.kill(pid, signal.SIGKILL)
+        killed_at = time.monotonic()
         _out, err = launcher.communicate(timeout=5.0 + 5.0)
-    finally:
-        launcher.kill()
-    assert time.monotonic() - killed_at < 5.0 + 1.0
-    assert launcher.returncode != 0
-    role = victim.removesuffix("_node")
-    assert f"node {role!r}" in err and "SIGKILL" in err, err
-    assert "went quiet" in err, err
-    assert "Traceback" not in err
-    check_incomplete_bag(bag, "SIGKILL")
-    assert not any(alive(p) for p in kids), "no process of the run is left"
+        assert time.monotonic() - killed_at < 5.0 + 1.0
+        assert launcher.returncode != 0
+        role = victim.removesuffix("_node")
+        assert f"node {role!r}" in err and "SIGKILL" in err, err
+        assert "went quiet" in err, err
+        assert "Traceback" not in err
+        check_incomplete_bag(bag, "SIGKILL")
+        assert not any(alive(p) for p in kids), "no process of the run is left"
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_the_launcher_stops_every_process(tmp_path: Path, sig: signal.Signals) -> None:
     bag = tmp_path / "run.mcap"
-    launcher = start_run(bag)
-    kids = wait_for_nodes(launcher, bag)
-    launcher.send_signal(sig)
-    _out, err = launcher.communicate(timeout=15.0)
-    assert launcher.returncode != 0
-    assert sig.name in err, err
-    assert "Traceback" not in err
-    check_incomplete_bag(bag, sig.name)
-    deadline = time.monotonic() + 5.0
-    while any(alive(p) for p in kids) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(alive(p) for p in kids), "no process of the run is left"
+    with launched(bag) as launcher:
+        kids = wait_for_nodes(launcher, bag)
+        launcher.send_signal(sig)
+        _out, err = launcher.communicate(timeout=15.0)
+        assert launcher.returncode != 0
+        assert sig.name in err, err
+        assert "Traceback" not in err
+        check_incomplete_bag(bag, sig.name)
+        deadline = time.monotonic() + 5.0
+        while any(alive(p) for p in kids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(p) for p in kids), "no process of the run is left"

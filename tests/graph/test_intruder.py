@@ -36,14 +36,16 @@ def intrude(domain_id: int, until: float, stopped: Callable[[], bool]) -> None:
     until ``stopped()`` or the monotonic time ``until``."""
     context = Context()
     rclpy.init(context=context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node(INTRUDER, context=context)
     try:
-        publisher = node.create_publisher(JointState, LOCKSTEP_TOPIC, LOCKSTEP_QOS)
-        while not stopped() and time.monotonic() < until:
-            publisher.publish(JointState(name=["carriage"], position=[1.0]))
-            time.sleep(0.1)
+        node = rclpy.create_node(INTRUDER, context=context)
+        try:
+            publisher = node.create_publisher(JointState, LOCKSTEP_TOPIC, LOCKSTEP_QOS)
+            while not stopped() and time.monotonic() < until:
+                publisher.publish(JointState(name=["carriage"], position=[1.0]))
+                time.sleep(0.1)
+        finally:
+            node.destroy_node()
     finally:
-        node.destroy_node()
         rclpy.try_shutdown(context=context)
 
 
@@ -51,10 +53,10 @@ def test_an_outside_publisher_on_a_lockstep_topic_stops_the_run_and_is_named(tmp
     bag = tmp_path / "run.mcap"
     with launched(bag, env=launcher_env()) as launcher:
         kids = wait_for_nodes(launcher, bag)
-        env = environ_of(next(iter(kids)))
-        assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST", "runs discover on this host only by default"
-        start = time.monotonic()
-        intrude(int(env["ROS_DOMAIN_ID"]), start + STOP_WITHIN_S, lambda: launcher.poll() is not None)
+        envs = [environ_of(pid) for pid in kids]
+        assert {env["ROS_AUTOMATIC_DISCOVERY_RANGE"] for env in envs} == {"LOCALHOST"}, "host-only discovery"
+        (domain_id,) = {env["ROS_DOMAIN_ID"] for env in envs}
+        intrude(int(domain_id), time.monotonic() + STOP_WITHIN_S, lambda: launcher.poll() is not None)
         assert launcher.poll() is not None, f"the run went on for {STOP_WITHIN_S} s with a foreign publisher"
         _out, err = launcher.communicate()
     assert launcher.returncode != 0

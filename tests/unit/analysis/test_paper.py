@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from ck_analysis import paper_report as rep
+from ck_analysis.figures import iso230_2_figure
 from ck_analysis.paper import plan_jobs, run_paper
 from ck_analysis.sensitivity import SOURCES
 from ck_contract.errors import ParameterError, ScenarioError
@@ -107,7 +108,8 @@ def test_plan_runs_the_longest_first_and_adds_the_sensitivity_runs():
     names = [j.name for j in jobs]
     assert names[:2] == ["iso230_2_dual", "iso230_2_single"]
     assert {"step_dual", "step_single", "accuracy_10s_dual", "sensitivity_control_only"} <= set(names)
-    assert not any(j.figures for j in jobs if j.name.startswith("sensitivity_"))
+    assert not any(j.figures for j in jobs if j.name.startswith(("sensitivity_", "iso230_2_")))  # long or many
+    assert all(j.figures for j in jobs if j.name.startswith(("step_", "accuracy_10s_")))
     assert [j.name for j in plan_jobs(["step"], sensitivity=False)] == ["step_dual", "step_single"]
 
 
@@ -132,3 +134,10 @@ def test_bad_inputs_are_refused_before_any_run(tmp_path: Path, kwargs, error):
     with pytest.raises(error, match="allowed"):
         run_paper(tmp_path / "out", show_progress=False, **kwargs)
     assert not (tmp_path / "out").exists()
+
+
+def test_iso230_2_figure_draws_both_directions_of_each_drive(tmp_path: Path):
+    row = {"target_m": 0.1, "mean_up_m": 2e-6, "mean_down_m": 0.0, "std_up_m": 1e-6, "std_down_m": 1e-6}
+    rows = [row, {**row, "target_m": 0.3}]
+    path = iso230_2_figure({"dual drive": rows, "single drive": rows}, tmp_path / "iso.png")
+    assert path.read_bytes().startswith(b"\x89PNG")

@@ -32,7 +32,7 @@ any_value = st.recursive(
 
 
 def in_range(spec: params.Spec) -> st.SearchStrategy[Any]:
-    """Values of the kind ``spec`` asks for, mostly within its bounds or among its choices."""
+    """Values of the kind ``spec`` asks for, within its bounds or among its choices."""
     if spec.choices:
         return st.sampled_from(spec.choices)
     if spec.kind is bool:
@@ -88,6 +88,9 @@ def test_a_value_of_the_right_kind_is_accepted_or_refused_by_name(data: st.DataO
 
 @FAST
 @given(NAMES, st.text(max_size=30))
+@example("carriage.mass_kg", "2001-02-30")
+@example("plant.substeps", "1" * 5000)
+@example("carriage.mass_kg", "[" * 3000)
 def test_set_text_is_accepted_or_refused_by_name(name: str, text: str) -> None:
     try:
         overrides = parse_set([f"{name}={text}"])

@@ -289,6 +289,7 @@ def _torque_limit_steps(bag: BagData, topic: str, joint: str, limit_Nm: float) -
 
 
 def _protection(run: _Run, bag: BagData) -> dict[str, float]:
+    """Torque commands at the motor limit per motor, and the peak following error against its trip limit."""
     limit_Nm = float(run.params["motor.torque_limit_Nm"])
     return {
         "master_torque_limit_steps": _torque_limit_steps(bag, t.MASTER_TORQUE, t.MASTER_MOTOR, limit_Nm),

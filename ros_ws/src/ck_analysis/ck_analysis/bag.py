@@ -18,7 +18,7 @@ import io
 import os
 import struct
 import zlib
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -41,7 +41,7 @@ from mcap.records import (
     Metadata,
     Schema,
 )
-from mcap.stream_reader import breakup_chunk
+from mcap.stream_reader import get_chunk_data_stream
 
 from ck_contract import cdr
 from ck_contract import topics as t
@@ -62,6 +62,13 @@ _PARSERS: dict[int, Callable[[ReadDataStream], McapRecord]] = {
     Opcode.DATA_END: DataEnd.read,
 }
 """Parsers of the records that may stand in a data section, besides message records."""
+_CHUNK_PARSERS: dict[int, Callable[[ReadDataStream], McapRecord]] = {
+    Opcode.SCHEMA: Schema.read,
+    Opcode.CHANNEL: Channel.read,
+}
+"""Parsers of the records a chunk holds besides messages (others are skipped, as mcap does)."""
+_MESSAGE_HEAD = struct.Struct("<BQH")  # opcode, record length, channel id (a message record's first field)
+_MESSAGE_FIELDS_BYTES = 22  # channel id, sequence, log time, publish time: a message record before its data
 _DAMAGE_ERRORS = (McapError, ValueError, struct.error, zstandard.ZstdError, OverflowError, MemoryError)
 """What the mcap library and the CDR decoders raise on bytes that are cut or wrong."""
 
@@ -163,21 +170,172 @@ def _decoder(msg_type: str) -> Callable[[bytes], Any] | None:
     return {t.WRENCH_STAMPED: cdr.decode_wrench_stamped, t.CLOCK_MSG: cdr.decode_clock}.get(msg_type)
 
 
-class _Channel:
-    """A channel being read: topic, message type, decoder and the decoded messages."""
+class _Block(NamedTuple):
+    """Messages of one channel read at once: the first message's decoded fields (names, frame id,
+    array lengths: the same in every message of the block), stamps (ns) and float64 fields by
+    name (:data:`ck_contract.cdr.JOINT_STATE_ARRAYS`, :data:`ck_contract.cdr.WRENCH_VECTORS`),
+    ``[messages, values]``."""
 
-    __slots__ = ("decode", "msg_type", "topic", "values")
+    first: Any
+    stamp_ns: np.ndarray
+    float64s: dict[str, np.ndarray]
+
+
+class _Layout:
+    """The byte layout of a channel's payloads, taken from one of them: every payload of the
+    layout has its bytes except in the stamp and the float64 values (``runs``), so the fields of
+    many payloads are read at once, as the numpy structured type ``dtype``."""
+
+    __slots__ = ("constant", "dtype", "first", "runs", "template")
+
+    def __init__(self, payload: bytes, first: Any, runs: tuple[cdr.Float64Run, ...]) -> None:
+        self.first = first
+        self.runs = runs
+        template = np.frombuffer(payload, np.uint8)
+        variable = np.zeros(len(payload), bool)
+        variable[cdr.STAMP_OFFSET:cdr.STAMP_OFFSET + 8] = True
+        for run in runs:
+            variable[run.offset:run.offset + 8 * run.count] = True
+        self.constant = np.flatnonzero(~variable)
+        self.template = template[self.constant]
+        self.dtype = np.dtype({
+            "names": ["sec", "nanosec", *(run.name for run in runs)],
+            "formats": ["<i4", "<u4", *(("<f8", (run.count,)) for run in runs)],
+            "offsets": [cdr.STAMP_OFFSET, cdr.STAMP_OFFSET + 4, *(run.offset for run in runs)],
+            "itemsize": len(payload),
+        })
+
+    def read(self, payloads: list[bytes]) -> _Block | None:
+        """The fields of ``payloads`` when every one has this layout, else None."""
+        if set(map(len, payloads)) != {self.dtype.itemsize}:
+            return None
+        joined = b"".join(payloads)
+        raw = np.frombuffer(joined, np.uint8).reshape(len(payloads), self.dtype.itemsize)
+        if not (raw[:, self.constant] == self.template).all():
+            return None
+        rows = np.frombuffer(joined, self.dtype)
+        stamp_ns = rows["sec"].astype(np.int64) * 1_000_000_000 + rows["nanosec"]
+        return _Block(self.first, stamp_ns, {run.name: rows[run.name].copy() for run in self.runs})
+
+
+def _layout(msg_type: str, payload: bytes, first: Any) -> _Layout | None:
+    """The layout of the payloads like ``payload`` (decoded: ``first``), or None when the encoder
+    of ``msg_type`` does not write ``payload`` back byte for byte from ``first`` (padding that is
+    not zero, a stamp out of range, a string that does not encode): such a channel is decoded
+    message by message."""
+    try:
+        if msg_type == t.JOINT_STATE:
+            encoder = cdr.JointStateEncoder(first.frame_id, first.names)
+            lengths = (len(first.position), len(first.velocity), len(first.effort))
+            runs: tuple[cdr.Float64Run, ...] = encoder.float64_runs(lengths)
+            encoded = encoder.encode(first.stamp_ns, first.position, first.velocity, first.effort)
+        elif msg_type == t.WRENCH_STAMPED:
+            wrench_encoder = cdr.WrenchStampedEncoder(first.frame_id)
+            runs = wrench_encoder.float64_runs()
+            encoded = wrench_encoder.encode(first.stamp_ns, first.force_N, first.torque_Nm)
+        else:
+            runs, encoded = (), cdr.encode_clock(first)
+    except (ValueError, struct.error, OverflowError):
+        return None
+    return _Layout(payload, first, runs) if encoded == payload else None
+
+
+class _Channel:
+    """A channel being read: topic, message type, decoder, layout and the messages read so far,
+    in file order, as blocks read at once and lists of values decoded one by one."""
+
+    __slots__ = ("decode", "layout", "layout_known", "msg_type", "parts", "topic")
 
     def __init__(self, topic: str, msg_type: str, decode: Callable[[bytes], Any]) -> None:
         self.topic = topic
         self.msg_type = msg_type
         self.decode = decode
-        self.values: list[Any] = []
+        self.layout: _Layout | None = None
+        self.layout_known = False
+        self.parts: list[_Block | list[Any]] = []
+
+    def read_at_once(self, payloads: list[bytes]) -> _Block | None:
+        """``payloads`` read as one block, or None when they are not all of the channel's layout
+        (its first payload fixes the layout)."""
+        if not self.layout_known:
+            try:
+                first = self.decode(payloads[0])
+            except _DAMAGE_ERRORS:
+                return None
+            self.layout, self.layout_known = _layout(self.msg_type, payloads[0], first), True
+        return None if self.layout is None else self.layout.read(payloads)
+
+    def add_value(self, value: Any) -> None:
+        """Append one message decoded on its own."""
+        if not self.parts or isinstance(self.parts[-1], _Block):
+            self.parts.append([])
+        self.parts[-1].append(value)
+
+
+class _MessageRun:
+    """Messages that follow each other in a bag: their payloads by channel id, and the channel id
+    of each message in file order."""
+
+    __slots__ = ("channel_ids", "payloads")
+
+    def __init__(self) -> None:
+        self.payloads: dict[int, list[bytes]] = {}
+        self.channel_ids: list[int] = []
+
+    def add(self, channel_id: int, payload: bytes) -> None:
+        payloads = self.payloads.get(channel_id)
+        if payloads is None:
+            payloads = self.payloads[channel_id] = []
+        payloads.append(payload)
+        self.channel_ids.append(channel_id)
+
+    def in_file_order(self) -> Iterator[tuple[int, bytes]]:
+        """``(channel id, payload)`` of every message, in file order."""
+        remaining = {channel_id: iter(payloads) for channel_id, payloads in self.payloads.items()}
+        for channel_id in self.channel_ids:
+            yield channel_id, next(remaining[channel_id])
+
+
+def _chunk_records(chunk: Chunk) -> list[McapRecord | _MessageRun]:
+    """The records of ``chunk`` in order (its CRC checked): schemas and channels parsed, each run
+    of messages between them as a :class:`_MessageRun`, other records left out; raises before
+    returning any when one is cut or does not parse."""
+    stream, size = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(size)
+    run = _MessageRun()
+    records: list[McapRecord | _MessageRun] = [run]
+    offset = 0
+    while offset < size:
+        if offset + _MESSAGE_HEAD.size <= size:
+            opcode, length, channel_id = _MESSAGE_HEAD.unpack_from(data, offset)
+        elif offset + _RECORD.size <= size:
+            (opcode, length), channel_id = _RECORD.unpack_from(data, offset), None
+        else:
+            raise EndOfFile(f"a record in the chunk runs past the end of its records (at byte {offset} of them)")
+        start = offset + _RECORD.size
+        end = start + length
+        if end > size:
+            raise EndOfFile(f"a record in the chunk runs past the end of its records (at byte {offset} of them)")
+        if opcode == Opcode.MESSAGE:
+            if length < _MESSAGE_FIELDS_BYTES:
+                raise ValueError(f"message record of {length} bytes in a chunk; allowed: >= {_MESSAGE_FIELDS_BYTES}")
+            run.add(channel_id, data[start + _MESSAGE_FIELDS_BYTES:end])
+        elif opcode in _CHUNK_PARSERS:
+            records.append(_CHUNK_PARSERS[opcode](ReadDataStream(io.BytesIO(data[start:end]))))
+            run = _MessageRun()
+            records.append(run)
+        offset = end
+    return records
 
 
 class _Collector:
-    """Takes the records of a bag in file order and keeps the schemas, channels, decoded
-    messages and metadata; a record that contradicts the ones before raises ValueError."""
+    """Takes the records of a bag in file order and keeps the schemas, channels, messages and
+    metadata; a record that contradicts the ones before raises ValueError.
+
+    The messages of a chunk are read per channel at once when every one has its channel's
+    layout; otherwise they are decoded one by one, in file order, so that reading stops at the
+    first that does not decode.
+    """
 
     def __init__(self) -> None:
         self.schemas: dict[int, str] = {}
@@ -188,7 +346,11 @@ class _Collector:
 
     def add(self, record: McapRecord) -> None:
         if isinstance(record, Message):
-            self.add_message(record)
+            run = _MessageRun()
+            run.add(record.channel_id, record.data)
+            self.add_run(run)
+        elif isinstance(record, Chunk):
+            self.add_chunk(record)
         elif isinstance(record, Schema):
             self.schemas[record.id] = record.name
         elif isinstance(record, Channel):
@@ -206,13 +368,46 @@ class _Collector:
         else:
             self.channels[channel.id] = _Channel(channel.topic, msg_type, decode)
 
-    def add_message(self, message: Message) -> None:
-        channel = self.channels.get(message.channel_id)
+    def add_chunk(self, chunk: Chunk) -> None:
+        """The records of ``chunk``, each run of messages at once."""
+        for record in _chunk_records(chunk):
+            if isinstance(record, _MessageRun):
+                self.add_run(record)
+            else:
+                self.add(record)
+
+    def add_run(self, run: _MessageRun) -> None:
+        """The messages of ``run``: one block per channel, or one by one in file order."""
+        if not self._add_at_once(run):
+            for channel_id, data in run.in_file_order():
+                self.add_message(channel_id, data)
+
+    def _add_at_once(self, run: _MessageRun) -> bool:
+        """Add ``run`` as one block per channel; False (nothing added) unless every message is on
+        a known channel and has its channel's layout."""
+        blocks: list[tuple[_Channel, _Block]] = []
+        for channel_id, payloads in run.payloads.items():
+            channel = self.channels.get(channel_id)
+            if channel is None:
+                if channel_id in self.skipped:
+                    continue
+                return False
+            block = channel.read_at_once(payloads)
+            if block is None:
+                return False
+            blocks.append((channel, block))
+        for channel, block in blocks:
+            channel.parts.append(block)
+            self.messages += len(block.stamp_ns)
+        return True
+
+    def add_message(self, channel_id: int, data: bytes) -> None:
+        channel = self.channels.get(channel_id)
         if channel is None:
-            if message.channel_id in self.skipped:
+            if channel_id in self.skipped:
                 return
-            raise ValueError(f"message on unknown channel {message.channel_id}")
-        channel.values.append(channel.decode(message.data))
+            raise ValueError(f"message on unknown channel {channel_id}")
+        channel.add_value(channel.decode(data))
         self.messages += 1
 
 
@@ -259,21 +454,18 @@ def _read_linear(data: bytes, collector: _Collector) -> _Stop | None:
             record, end = _record_at(data, offset)
             if isinstance(record, DataEnd):
                 return None
-            if isinstance(record, Chunk):
-                if not record.uncompressed_crc:
-                    raise ValueError(f"chunk at byte {offset} has no CRC")
-                for inner in breakup_chunk(record, validate_crc=True):
-                    collector.add(inner)
-            else:
-                collector.add(record)
+            if isinstance(record, Chunk) and not record.uncompressed_crc:
+                raise ValueError(f"chunk at byte {offset} has no CRC")
+            collector.add(record)
             offset = end
     except _DAMAGE_ERRORS as exc:
         return _Stop(offset, exc)
 
 
 def _read_indexed(data: bytes, collector: _Collector) -> _Stop | None:
-    """Read an intact bag through its summary; linearly when it has none."""
+    """Read an intact bag through its summary, chunk by chunk in file order; linearly when it has none."""
     stream = io.BytesIO(data)
+    chunk_offset = 0  # of the chunk being read
     try:
         reader = make_reader(stream, validate_crcs=True)
         summary = reader.get_summary()
@@ -283,17 +475,18 @@ def _read_indexed(data: bytes, collector: _Collector) -> _Stop | None:
             collector.add(schema)
         for channel in summary.channels.values():
             collector.add(channel)
-        for _, _, message in reader.iter_messages(log_time_order=False):
-            collector.add_message(message)
+        for index in sorted(summary.chunk_indexes, key=lambda index: index.chunk_start_offset):
+            chunk_offset = index.chunk_start_offset
+            chunk, _ = _record_at(data, chunk_offset)
+            if not isinstance(chunk, Chunk):
+                raise ValueError(f"the chunk index points at a {type(chunk).__name__} record at byte {chunk_offset}")
+            collector.add(chunk)
+        chunk_offset = 0
         for metadata in reader.iter_metadata():
             collector.add(metadata)
     except _DAMAGE_ERRORS as exc:
-        return _Stop(stream.tell(), exc)
+        return _Stop(chunk_offset or stream.tell(), exc)
     return None
-
-
-def _stamps_ns(values: list[Any]) -> np.ndarray:
-    return np.fromiter((value.stamp_ns for value in values), dtype=np.int64, count=len(values))
 
 
 def _constant(values: Iterable[Any], what: str, topic: str) -> Any:
@@ -304,33 +497,70 @@ def _constant(values: Iterable[Any], what: str, topic: str) -> Any:
     return next(iter(distinct), None)
 
 
-def _joint_array(rows: list[tuple[float, ...]], joints: int, field: str, topic: str) -> np.ndarray:
-    """``[messages, joints]`` array of one JointState field; empty rows read as NaN."""
-    nan_row = (float("nan"),) * joints
-    if any(len(row) not in (0, joints) for row in rows):
+def _firsts(channel: _Channel, field: str) -> Iterator[Any]:
+    """``field`` of every message of ``channel`` (of a block: its first message's, the same in all)."""
+    for part in channel.parts:
+        if isinstance(part, _Block):
+            yield getattr(part.first, field)
+        else:
+            yield from (getattr(value, field) for value in part)
+
+
+def _stamps_ns(channel: _Channel) -> np.ndarray:
+    """Stamps (ns, int64) of every message of ``channel``."""
+    return np.concatenate([
+        part.stamp_ns if isinstance(part, _Block)
+        else np.fromiter((value if isinstance(value, int) else value.stamp_ns for value in part), np.int64, len(part))
+        for part in channel.parts
+    ] or [np.empty(0, np.int64)])
+
+
+def _check_values_per_joint(count: int, joints: int, field: str, topic: str) -> None:
+    """BagError unless a JointState field holds one value per joint or none."""
+    if count not in (0, joints):
         raise BagError(f"topic {topic!r}: {field} has neither one value per joint ({joints}) nor none")
-    return np.array([row or nan_row for row in rows], dtype=float).reshape(len(rows), joints)
+
+
+def _joint_array(channel: _Channel, field: str, joints: int) -> np.ndarray:
+    """``[messages, joints]`` array of one JointState field; a message with the field empty reads NaN."""
+    arrays = []
+    for part in channel.parts:
+        if isinstance(part, _Block):
+            count = len(getattr(part.first, field))
+            _check_values_per_joint(count, joints, field, channel.topic)
+            rows = len(part.stamp_ns)
+            arrays.append(part.float64s[field] if count else np.full((rows, joints), np.nan))
+        else:
+            for value in part:
+                _check_values_per_joint(len(getattr(value, field)), joints, field, channel.topic)
+            nan_row = (float("nan"),) * joints
+            rows_ = [getattr(value, field) or nan_row for value in part]
+            arrays.append(np.array(rows_, dtype=float).reshape(len(part), joints))
+    return np.concatenate(arrays) if arrays else np.empty((0, joints))
 
 
 def _joint_series(channel: _Channel) -> JointStateSeries:
-    values = channel.values
-    names = _constant((value.names for value in values), "joint names", channel.topic) or ()
+    names = _constant(_firsts(channel, "names"), "joint names", channel.topic) or ()
     return JointStateSeries(
-        _stamps_ns(values),
-        names,
-        *(_joint_array([getattr(value, field) for value in values], len(names), field, channel.topic)
-          for field in ("position", "velocity", "effort")),
+        _stamps_ns(channel), names, *(_joint_array(channel, field, len(names)) for field in cdr.JOINT_STATE_ARRAYS)
     )
 
 
+def _vector_array(channel: _Channel, field: str) -> np.ndarray:
+    """``[messages, 3]`` array of one WrenchStamped vector (x, y, z)."""
+    arrays = [
+        part.float64s[field] if isinstance(part, _Block)
+        else np.array([getattr(value, field) for value in part], dtype=float).reshape(len(part), 3)
+        for part in channel.parts
+    ]
+    return np.concatenate(arrays) if arrays else np.empty((0, 3))
+
+
 def _wrench_series(channel: _Channel) -> WrenchSeries:
-    values = channel.values
-    frame_id = _constant((value.frame_id for value in values), "frame id", channel.topic) or ""
+    frame_id = _constant(_firsts(channel, "frame_id"), "frame id", channel.topic) or ""
+    force_field, torque_field = cdr.WRENCH_VECTORS
     return WrenchSeries(
-        _stamps_ns(values),
-        frame_id,
-        np.array([value.force_N for value in values], dtype=float).reshape(len(values), 3),
-        np.array([value.torque_Nm for value in values], dtype=float).reshape(len(values), 3),
+        _stamps_ns(channel), frame_id, _vector_array(channel, force_field), _vector_array(channel, torque_field)
     )
 
 
@@ -339,7 +569,7 @@ def _series(channel: _Channel) -> Series:
         return _joint_series(channel)
     if channel.msg_type == t.WRENCH_STAMPED:
         return _wrench_series(channel)
-    return ClockSeries(np.array(channel.values, dtype=np.int64))
+    return ClockSeries(_stamps_ns(channel))
 
 
 def _topics(collector: _Collector) -> dict[str, Series]:

@@ -3,13 +3,14 @@
 Per run, :func:`run_figures` writes the three plots of :func:`ck_analysis.analyze.write_plots`
 (position against reference, error with the ±15 µm band, forces) and the error budget's parts
 over time. Across runs: :func:`comparison_figure` (dual against single drive, same scenario),
+:func:`iso230_2_figure` (mean deviation per target and direction with ±2 s),
 :func:`shares_figure` (error shares beside the paper's Table 1) and :func:`sensitivity_figure`
 (max error against each source's level).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -101,4 +102,24 @@ def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> 
     ax.set(xlabel="level of the source (0 absent, 1 nominal)", ylabel="max positioning error (µm)",
            title="Sensitivity: one source at a time, accuracy_10s, dual drive")
     ax.legend()
+    return _save(fig, path)
+
+
+def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: Path) -> Path:
+    """ISO 230-2 per target: mean deviation ↑ and ↓ with ±2 s bars (µm) for each drive.
+
+    ``tables`` maps a label to its per-target rows (``iso230_2_targets`` of the analysis, m).
+    """
+    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+    ax = fig.add_subplot()
+    for label, rows in tables.items():
+        target_m = np.array([row["target_m"] for row in rows])
+        for direction, marker in (("up", "^"), ("down", "v")):
+            mean = np.array([row[f"mean_{direction}_m"] for row in rows]) * m.UM_PER_M
+            spread = 2.0 * np.array([row[f"std_{direction}_m"] for row in rows]) * m.UM_PER_M
+            ax.errorbar(target_m, mean, yerr=spread, marker=marker, capsize=3, lw=0.9, label=f"{label}, {direction}")
+    _band(ax)
+    ax.set(xlabel="target position (m)", ylabel="mean deviation x̄ (µm), bars ±2 s",
+           title="ISO 230-2 positioning deviations per target")
+    ax.legend(fontsize="small")
     return _save(fig, path)

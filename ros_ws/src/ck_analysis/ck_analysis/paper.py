@@ -8,8 +8,9 @@ the sensitivity (:mod:`ck_analysis.sensitivity`), draws the cross-run figures an
 
 - ``DIR/bags/<run>.mcap``: one bag per run (a bag of the same name from an earlier report is
   replaced);
-- ``DIR/figures/*.png``: per run position, error, forces, error budget; per scenario dual
-  against single; error shares; sensitivity curves;
+- ``DIR/figures/*.png``: per run (up to ``FIGURE_MAX_DURATION_S``) position, error, forces,
+  error budget; per such scenario dual against single; the ISO 230-2 deviations per target;
+  error shares; sensitivity curves;
 - ``DIR/report.md``: the paper's tables beside ours (:mod:`ck_analysis.paper_report`);
 - ``DIR/results.json``: every number, per run (scenario and drive), the sensitivity, the tables.
 """
@@ -22,7 +23,7 @@ import multiprocessing
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from ck_analysis import sensitivity as sens
 from ck_analysis.analyze import analyze_data
 from ck_analysis.bag import read_bag
 from ck_analysis.budget import first_mode_Hz, run_budget
-from ck_analysis.figures import comparison_figure, run_figures, sensitivity_figure, shares_figure
+from ck_analysis.figures import comparison_figure, iso230_2_figure, run_figures, sensitivity_figure, shares_figure
 from ck_analysis.paper_report import PAPER_SHARES_PCT, build_tables, render_report
 from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
@@ -44,6 +45,10 @@ from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
 DRIVES = ("dual", "single")
 EXECUTORS = ("direct", "composed", "processes")
 SENSITIVITY_PREFIX = "sensitivity_"
+PROGRESS_REFRESH_S = 1.0
+"""How often the progress bar redraws its clock while runs go on (s)."""
+FIGURE_MAX_DURATION_S = 60.0
+"""Runs longer than this (s) get no time plots: unreadable at report size and slow to draw."""
 
 
 @dataclass(frozen=True)
@@ -69,14 +74,18 @@ class JobOutput:
 def plan_jobs(scenarios: Sequence[str], sensitivity: bool) -> list[Job]:
     """Each scenario on both drives and, with ``sensitivity``, the sensitivity runs (and their
     nominal run); longest simulated duration first, so the pool ends together."""
-    jobs = {f"{s}_{d}": Job(f"{s}_{d}", s, d) for s in scenarios for d in DRIVES}
+    def duration_s(scenario: str) -> float:
+        return float(builtin_scenario(scenario)["duration_s"])
+
+    jobs = {f"{s}_{d}": Job(f"{s}_{d}", s, d, figures=duration_s(s) <= FIGURE_MAX_DURATION_S)
+            for s in scenarios for d in DRIVES}
     if sensitivity:
         nominal = f"{sens.SCENARIO}_{sens.DRIVE}"
         jobs.setdefault(nominal, Job(nominal, sens.SCENARIO, sens.DRIVE))
         for v in sens.plan(sens.nominal_params()):
             name = SENSITIVITY_PREFIX + v.name
             jobs[name] = Job(name, sens.SCENARIO, sens.DRIVE, dict(v.overrides), figures=False)
-    return sorted(jobs.values(), key=lambda j: -float(builtin_scenario(j.scenario)["duration_s"]))
+    return sorted(jobs.values(), key=lambda j: -duration_s(j.scenario))
 
 
 def run_job(job: Job, executor: str, out_dir: Path) -> JobOutput:
@@ -100,6 +109,8 @@ def run_job(job: Job, executor: str, out_dir: Path) -> JobOutput:
         try:
             outcome = execute(spec, show_progress=False)
         except RunFailed as exc:
+            if isinstance(exc.__cause__, KeyboardInterrupt):
+                raise KeyboardInterrupt from None  # the user stopped the report, not this run
             outcome = exc.outcome
         record.update(complete=outcome.complete, reason=outcome.reason, wall_s=outcome.wall_s, sim_s=outcome.sim_s,
                       real_time_factor=outcome.real_time_factor)
@@ -125,17 +136,26 @@ def run_job(job: Job, executor: str, out_dir: Path) -> JobOutput:
 def _execute(
     jobs: Sequence[Job], executor: str, out_dir: Path, workers: int, show_progress: bool
 ) -> dict[str, JobOutput]:
-    """Every job in a pool of ``workers`` processes, a progress bar over the runs; outputs in job order."""
+    """Every job in a pool of ``workers`` processes, a progress bar over the runs (its clock ticks
+    while long runs go on); outputs in job order. On any exception, or an interrupt, the jobs
+    not yet started are cancelled."""
     outputs: dict[str, JobOutput] = {}
     context = multiprocessing.get_context("spawn")  # no forked copies of DDS or compiler state
-    with (ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool,
-          tqdm(total=len(jobs), unit="run", desc="ckdrive paper", file=sys.stderr, disable=not show_progress) as bar):
-        futures = {pool.submit(run_job, job, executor, out_dir): job for job in jobs}
-        for future in as_completed(futures):
-            job = futures[future]
-            outputs[job.name] = future.result()
-            bar.set_postfix_str(job.name)
-            bar.update()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    bar = tqdm(total=len(jobs), unit="run", desc="ckdrive paper", file=sys.stderr, disable=not show_progress)
+    try:
+        pending = {pool.submit(run_job, job, executor, out_dir): job for job in jobs}
+        while pending:
+            done, _ = wait(pending, timeout=PROGRESS_REFRESH_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                job = pending.pop(future)
+                outputs[job.name] = future.result()
+                bar.set_postfix_str(job.name)
+                bar.update()
+            bar.refresh()
+    finally:
+        bar.close()
+        pool.shutdown(wait=True, cancel_futures=True)
     return {job.name: outputs[job.name] for job in jobs}
 
 
@@ -160,10 +180,14 @@ def _cross_run_figures(results: Mapping[str, Any], outputs: Mapping[str, JobOutp
     paths = []
     for scenario in dict.fromkeys(o.record["scenario"] for o in outputs.values()):
         pair = {d: outputs.get(f"{scenario}_{d}") for d in DRIVES}
-        if all(o is not None and o.error_m.size for o in pair.values()):
+        if all(o is not None and o.error_m.size and "figures" in o.record for o in pair.values()):
             traces = {f"{d} drive": (o.time_s, o.error_m) for d, o in pair.items() if o is not None}
             paths.append(comparison_figure(traces, f"{scenario}: dual drive against the single-motor baseline",
                                            out_dir / "figures" / f"{scenario}_dual_vs_single.png"))
+    iso_rows = {f"{d} drive": results["runs"][f"iso230_2_{d}"]["analysis"]["iso230_2_targets"]
+                for d in DRIVES if "iso230_2_targets" in results["runs"].get(f"iso230_2_{d}", {}).get("analysis", {})}
+    if iso_rows:
+        paths.append(iso230_2_figure(iso_rows, out_dir / "figures" / "iso230_2_deviations.png"))
     if "sensitivity" in results:
         sources = results["sensitivity"]["sources"]
         budget = results["runs"].get(f"{sens.SCENARIO}_{sens.DRIVE}", {}).get("budget", {})

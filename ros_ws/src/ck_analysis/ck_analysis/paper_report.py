@@ -110,6 +110,8 @@ def verdict(paper: float | None, ours: float | None, unit: str, bound: bool = Fa
         return "Within the paper's limit." if within else f"Above the paper's limit of {_quantity(paper, unit)}."
     if abs(ours - paper) <= AGREEMENT_FRACTION * abs(paper):
         return "Agrees with the paper within 10 %."
+    if ours == 0.0:
+        return "Ours is zero."
     if paper != 0.0 and ours / paper > 0.0:
         return f"{fmt(ours / paper)} times the paper's value."
     return f"Differs from the paper's {_quantity(paper, unit)} in sign or from zero."
@@ -283,13 +285,13 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "From the sensitivity runs (Table 1)."),
             Row("control share", "%", 22.0, ("sensitivity", "sources", "control", "share_pct"),
                 "From the sensitivity runs (Table 1)."),
-        ], ("accuracy_10s_dual_error", "accuracy_10s_dual_budget", "iso230_2_dual_error")),
+        ], ("accuracy_10s_dual_error", "accuracy_10s_dual_budget", "iso230_2_deviations")),
     ]
 
 
 TABLE7 = (
     Comparison("max positioning error, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "tracking", "max_abs_error_um",
-               "Both drives share the thermal growth the scale carries, which caps the ratio."),
+               "Both drives carry the same thermal growth (the scale grows with the bed), which adds to both."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
                "Into ±2 % of a 0.1 mm step, measured the same way on both drives."),
     Comparison("overshoot, step", "%", None, None, "step", "tracking", "overshoot_pct",
@@ -357,7 +359,9 @@ def render_report(results: Mapping[str, Any], tables: Sequence[Table], figures: 
         "",
         "Sensitivity: one source at a time on accuracy_10s (dual drive), "
         "`share_i = 100 · max(Δ_i, 0) / Σ_j max(Δ_j, 0)`, with `Δmax_i = max|e_nominal| − max|e_i absent|` "
-        "(control: `max|e|` of the drive with ideal mechanics) and `Δtrace_i = max_t |e_nominal − e_i absent|`. "
+        "(control: `max|e|` of the drive with ideal mechanics) and `Δtrace_i = max_t |e_nominal − e_i absent|`; "
+        "Δmax counts a source only by how much it moves the largest error, wherever that is, Δtrace by the "
+        "largest change it makes anywhere in the run. "
         "Budget: the nominal run's error split into its parts, `share_i = peak_i / Σ peak` "
         "(docs/metrics.md § error budget and sensitivity).",
         "",
@@ -369,6 +373,8 @@ def render_report(results: Mapping[str, Any], tables: Sequence[Table], figures: 
         lines += [f"![{name}]({name})" for name in here] + ([""] if here else [])
         shown += here
     lines += ["## Where we differ, and why", ""] + [f"- {text}" for text in differences(results)] + [""]
-    lines += ["## All other figures", ""] + [f"![{name}]({name})" for name in figures if name not in shown] + [""]
+    others = [name for name in figures if name not in shown]
+    if others:
+        lines += ["## All other figures", ""] + [f"![{name}]({name})" for name in others] + [""]
     lines += _runs_section(results)
     return "\n".join(lines) + "\n"

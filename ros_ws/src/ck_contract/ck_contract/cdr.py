@@ -23,6 +23,9 @@ Messages:
 * ``geometry_msgs/msg/WrenchStamped``: :class:`WrenchStampedEncoder`,
   :func:`decode_wrench_stamped`;
 * ``rosgraph_msgs/msg/Clock``: :func:`encode_clock`, :func:`decode_clock`.
+
+The encoders also tell where the float64 values of their messages lie (``float64_runs``,
+:class:`Float64Run`), so that a reader takes the fields of many messages of one layout at once.
 """
 
 from __future__ import annotations

@@ -278,6 +278,7 @@ def validate(raw: Mapping[str, Any]) -> Params:
 
 @functools.cache
 def _default_values() -> Params:
+    """The CK61250 default file's values, read once."""
     return read_params_file(default_params_path())
 
 

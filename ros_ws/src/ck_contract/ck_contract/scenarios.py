@@ -24,6 +24,10 @@ FEED_M_S = 0.5 / 60.0  # 0.5 m/min: a heavy-turning feed (about 1 mm/rev at 8 rp
 ACCEL_M_S2 = 0.3
 JERK_M_S3 = 5.0
 DESIGN_THRUST_N = 50_000.0
+# The cutting force builds up while the tool enters the cut: over an engagement length
+# a_p / tan(kappa_r) = 10 mm / tan(75 deg) = 2.7 mm of feed, i.e. about 0.3 s at 0.5 m/min.
+ENGAGEMENT_M = 0.010 / math.tan(math.radians(75.0))
+CUT_RAMP_S = round(ENGAGEMENT_M / FEED_M_S, 3)
 # The master pushes on the +x flank: loads are taken pushing +x, so a cut is made feeding +x and
 # its feed force on the carriage is -x (negative), resisting the feed.
 
@@ -135,9 +139,9 @@ def _builtin(name: str) -> Scenario:
                                        {"to_m": 4.0 * FEED_M_S, "dwell_s": 0.0},
                                        {"to_m": 2.0 * FEED_M_S, "dwell_s": 10.0}], FEED_M_S),
             # The carriage feeds +x during 5-7 s; the cutting force resists it (-x). It builds up
-            # over 0.1 s as the tool enters the cut.
+            # while the tool enters the cut (CUT_RAMP_S) and falls as it leaves.
             "force": {"kind": "window", "start_s": 5.0, "end_s": 7.0, "force_N": -DESIGN_THRUST_N,
-                      "ramp_s": 0.1},
+                      "ramp_s": CUT_RAMP_S},
             "overrides": {},
             "analysis": {"groups": ["tracking", "reversal", "disturbance", "preload"],
                          "disturbance": {"start_s": 5.0, "end_s": 7.0}},
@@ -155,9 +159,9 @@ def _builtin(name: str) -> Scenario:
                           {"to_m": -0.36, "dwell_s": 10.0, "v_max_m_s": 0.5 / 60.0}],
             },
             # Rapid to -0.4 m (about 4.7 s), then cut feeding +x at 0.5 m/min: the force resists
-            # the feed (-x) and builds up over 0.1 s.
+            # the feed (-x) and builds up while the tool enters the cut (CUT_RAMP_S).
             "force": {"kind": "window", "start_s": 5.5, "end_s": 9.5, "force_N": -DESIGN_THRUST_N,
-                      "ramp_s": 0.1},
+                      "ramp_s": CUT_RAMP_S},
             "overrides": {"thermal.temperature_rise_K": 5.0, "thermal.rise_time_s": 10.0},
             "analysis": {"groups": ["tracking", "disturbance", "preload"],
                          "disturbance": {"start_s": 5.5, "end_s": 9.5}},

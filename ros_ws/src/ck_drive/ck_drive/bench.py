@@ -1,7 +1,7 @@
 """``ckdrive bench``: real-time factors of the executors and of their messaging floors.
 
-Every measurement times the ``reversal_disturbance`` scenario (shortened to ``duration_s``),
-recorded to MCAP, at one control rate, with the RK4 substep held near 0.1 ms
+Every measurement times the ``reversal_disturbance`` scenario (its ``duration_s`` set by the
+benchmark), recorded to MCAP, at one control rate, with the RK4 substep held near 0.1 ms
 (:func:`substeps_for`). Each one runs in a fresh interpreter (``python -m ck_drive.bench
 MEASUREMENT_JSON``), so imports, compiled-kernel loading, discovery and memory are those of a
 real run; the executor's own run function is called there with a :class:`StepClock` as its
@@ -42,8 +42,8 @@ from ck_contract.errors import CkDriveError
 from ck_drive.progress import Progress
 
 SCENARIO = "reversal_disturbance"
-SUBSTEP_S = 1e-4
-"""RK4 substep the benchmark keeps at every control rate (s)."""
+SUBSTEP_RATE_HZ = 10_000
+"""RK4 substeps per simulated second the benchmark keeps at every control rate (a 0.1 ms substep)."""
 VARIANTS = ("model", "floor")
 STATS = ("rtf_whole", "rtf_stepping", "us_per_step", "cpu_us_per_step", "startup_s", "rss_launcher_MB",
          "rss_node_MB")
@@ -51,8 +51,8 @@ _KIB_PER_MIB = 1024
 
 
 def substeps_for(rate_Hz: int) -> int:
-    """RK4 substeps per control period that keep the substep near :data:`SUBSTEP_S`."""
-    return max(1, round(1.0 / (rate_Hz * SUBSTEP_S)))
+    """RK4 substeps per control period that keep the substep near 1 / :data:`SUBSTEP_RATE_HZ`."""
+    return max(1, round(SUBSTEP_RATE_HZ / rate_Hz))
 
 
 class StepClock(Progress):
@@ -203,7 +203,7 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
     return {
         "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": sys.version.split()[0]},
         "config": {"scenario": SCENARIO, "duration_s": duration_s, "repeats": repeats, "rates_Hz": list(rates_Hz),
-                   "executors": list(executors), "substep_s": SUBSTEP_S},
+                   "executors": list(executors), "substep_rate_Hz": SUBSTEP_RATE_HZ},
         "runs": runs,
         "results": results,
     }

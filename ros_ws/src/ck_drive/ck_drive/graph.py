@@ -208,13 +208,15 @@ def describe_exit(code: int) -> str:
 
 
 def last_error_line(log_path: Path) -> str:
-    """The node's own last 'error:' line, if it wrote one."""
+    """The node's own last 'error:' line; else its last line (an uncaught exception's), if any."""
     try:
-        lines = log_path.read_text(encoding="utf-8", errors="replace").splitlines()
+        lines = [line.strip() for line in log_path.read_text(encoding="utf-8", errors="replace").splitlines()]
     except OSError:
         return ""
     errors = [line for line in lines if line.startswith("error:")]
-    return errors[-1][len("error:"):].strip() if errors else ""
+    if errors:
+        return errors[-1][len("error:"):].strip()
+    return next((line for line in reversed(lines) if line), "")
 
 
 @interrupts_raise()

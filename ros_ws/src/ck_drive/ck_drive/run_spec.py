@@ -51,7 +51,7 @@ def parse_set(items: list[str]) -> dict[str, Any]:
         name, text = item.split("=", 1)
         try:
             out[name.strip()] = params_mod.yaml_load(text)
-        except (yaml.YAMLError, ValueError):  # ValueError: a date or an int the constructors refuse
+        except (yaml.YAMLError, ValueError, RecursionError):  # a date or an int refused, or nesting too deep
             out[name.strip()] = text
     return out
 

@@ -44,6 +44,7 @@ class StepSchedule:
         self._dob_prev_N: float | None = None
         self._master_prev_Nm: float | None = None
         self._slave_prev_Nm: float | None = None
+        self._preload_prev_N: float | None = None
 
     def step(self, k: int, sink: Sink) -> None:
         """Run step ``k``: publish the plant's t_k outputs, run the peers, integrate to t_k+1."""
@@ -60,7 +61,9 @@ class StepSchedule:
         dob_N = self.dob.step(out.scale_position_m, out.master_speed_rad_s, self._master_prev_Nm, self._slave_prev_Nm)
         sink(k, t.DOB_ESTIMATE, records.carriage_force(dob_N))
 
-        master_Nm, ref = self.master.step(k, out.scale_position_m, out.master_speed_rad_s, self._dob_prev_N)
+        master_Nm, ref = self.master.step(
+            k, out.scale_position_m, out.master_speed_rad_s, self._dob_prev_N, self._preload_prev_N
+        )
         sink(k, t.MASTER_REFERENCE, records.reference(ref))
         sink(k, t.MASTER_TORQUE, records.torque_command(t.MASTER_MOTOR, master_Nm))
 
@@ -72,3 +75,4 @@ class StepSchedule:
 
         self.plant.advance(master_Nm, slave_Nm, force_N, k)
         self._dob_prev_N, self._master_prev_Nm, self._slave_prev_Nm = dob_N, master_Nm, slave_Nm
+        self._preload_prev_N = preload_N

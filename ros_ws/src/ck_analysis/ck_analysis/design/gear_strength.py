@@ -19,10 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ck_contract.derived import derive
+from ck_contract.scenarios import DESIGN_THRUST_N, RAPID_M_S
 from ck_slave_force_pkg.preload import PreloadScheduler
-
-DESIGN_THRUST_N = 50e3  # paper: maximum thrust of the axis
-RAPID_SPEED_M_S = 0.2  # paper: 12 m/min rapid traverse
 
 # Case-hardened steel (REF §3); ISO 6336-5 quality MQ class.
 SIGMA_H_LIM_MPA = 1500.0
@@ -194,7 +192,7 @@ def strength_check(p: Mapping[str, float | int | str | bool], factors: LoadFacto
     torque_per_N = d.pitch_radius_m / (float(p["reducer.ratio"]) * float(p["reducer.efficiency"]))
     cases = []
     for name, force in (("shared", thrust_N / 2.0), ("worst", thrust_N + preload)):
-        k_v = dynamic_factor(factors, z, RAPID_SPEED_M_S, force, b)
+        k_v = dynamic_factor(factors, z, RAPID_M_S, force, b)
         sigma_f0 = force / (b * m) * form.Y_F * form.Y_S * y_beta * y_b * y_dt / 1e6
         sigma_f = sigma_f0 * factors.K_A * k_v * k_fbeta * factors.K_Halpha
         sigma_h0 = z_h * Z_E_SQRT_MPA * z_eps * z_beta * math.sqrt(force / (d1 * 1e3 * b * 1e3))
@@ -207,7 +205,7 @@ def strength_check(p: Mapping[str, float | int | str | bool], factors: LoadFacto
         ))
     factor_values = {
         "Y_F": form.Y_F, "Y_S": form.Y_S, "Y_beta": y_beta, "Y_B": y_b, "Y_DT": y_dt, "Y_ST": Y_ST,
-        "K_A": factors.K_A, "K_v_worst": dynamic_factor(factors, z, RAPID_SPEED_M_S, cases[1].tangential_force_N, b),
+        "K_A": factors.K_A, "K_v_worst": dynamic_factor(factors, z, RAPID_M_S, cases[1].tangential_force_N, b),
         "K_Fbeta": k_fbeta, "K_Falpha": factors.K_Halpha, "K_Hbeta": factors.K_Hbeta, "K_Halpha": factors.K_Halpha,
         "Z_H": z_h, "Z_E": Z_E_SQRT_MPA, "Z_eps": z_eps, "Z_beta": z_beta, "Z_B": z_b,
     }

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ck_analysis.design.gear_strength import DESIGN_THRUST_N, design_preload_N
+from ck_analysis.design.gear_strength import design_preload_N
 from ck_contract.derived import derive, mesh_frequency_Hz
+from ck_contract.scenarios import DESIGN_THRUST_N, RAPID_M_S
 from ck_plant_pkg.lumped import branch_stiffness_N_per_m, lumped_model, natural_frequencies_Hz, static_stiffness_N_per_m
 
 PAPER_FIRST_MODE_HZ = 120.0
-RAPID_SPEED_M_S = 0.2  # paper: 12 m/min
 MESH_HARMONICS = 5
 STIFFNESS_FORMULA = "K = 2 / (1/k_red + 1/k_mesh + 1/k_rack)"
 
@@ -95,7 +95,7 @@ def stiffness_report(p: Mapping[str, float | int | str | bool]) -> StiffnessRepo
     d = derive(p)
     flexible = modes(p)
     first = [modes(p, mesh)[0].frequency_Hz for mesh in ("single", "double")]
-    f_mesh = mesh_frequency_Hz(RAPID_SPEED_M_S, float(p["gear.module_m"]))
+    f_mesh = mesh_frequency_Hz(RAPID_M_S, float(p["gear.module_m"]))
     return StiffnessReport(
         formula=STIFFNESS_FORMULA if p["control.drive"] == "dual" else "K = 1 / (1/k_red + 1/k_mesh + 1/k_rack)",
         reducer_N_per_m=d.reducer_stiffness_N_per_m,

@@ -96,7 +96,7 @@ def force_gains(p: Params, t: TuningTargets) -> dict[str, float]:
         loop = loop_transfer({**p, "slave.force_gain": kf, "slave.force_integral_time_s": ti}, "force")
         return t.force_bandwidth_Hz - bandwidth_Hz(complementary(loop))
 
-    return {"slave.force_gain": _root(shortfall_Hz, 1e-3, 10.0, 1.3), "slave.force_integral_time_s": ti}
+    return {"slave.force_gain": _root(shortfall_Hz, 1e-3, 10.0, 2.0), "slave.force_integral_time_s": ti}
 
 
 def position_gain(p: Params, t: TuningTargets) -> dict[str, float]:
@@ -105,7 +105,7 @@ def position_gain(p: Params, t: TuningTargets) -> dict[str, float]:
         pm = margins_grid(loop_transfer({**p, "master.position_gain_per_s": kp}, "position")).phase_margin_deg
         return pm - t.position_phase_margin_deg
 
-    return {"master.position_gain_per_s": _root(excess_deg, 0.5, 1e4, 1.5)}
+    return {"master.position_gain_per_s": _root(excess_deg, 0.5, 1e4, 2.0)}
 
 
 def _pid_shape(p: Params, crossover_Hz: float, derivative_ratio: float, t: TuningTargets) -> dict[str, float]:

@@ -33,7 +33,7 @@
       helix_angle_deg: 0.0        # spur rack; overlap ratio reported when set
       addendum_coef: 1.0          # standard tooth ha* = 1 (REF §2 contact ratio: ra1 = 88 mm, ha2 = 8 mm)
       single_pair_stiffness_N_per_mm_um: 14.2  # c' ISO 6336-1 method B, z = 20, x = 0, rack (REF §2)
-      stiffness_model: rectangular  # rectangular wave, or fourier (its series truncated at fourier_harmonics)
+      stiffness_model: fourier    # Fourier series of the rectangular wave (fourier_harmonics terms): load sharing ramps over tip relief as in real teeth, and RK4 converges at its order; rectangular (ideal wave) and mean also available
       fourier_harmonics: 5        # harmonics kept when stiffness_model = fourier
       backlash_m: 0.00015         # circumferential rack-pinion backlash at the pitch line, 0.1-0.2 mm for m = 8 (REF §2)
       pinion_spacing_m: 0.16      # centre distance of the two pinions = pitch diameter (paper §2.1)

@@ -316,10 +316,9 @@ def test_baseline_reset_clears_the_state(make_params: ParamsFactory) -> None:
     assert pid.step(RefSample(0.0, 0.0, 0.0), 0.0) == 0.0
 
 
-def test_master_starts_holding_the_preload(make_params: ParamsFactory) -> None:
-    """Bumpless start: at rest, on target, the first command is the preload's holding torque."""
-    params = make_params({"slave.preload_mode": "fixed", "slave.preload_fixed_N": 6000.0,
-                          "master.dob_compensation": False})
+def test_master_adds_the_preload_holding_torque(make_params: ParamsFactory) -> None:
+    """Force-position decoupling: at rest, on target, the command is the preload's holding torque."""
+    params = make_params({"master.dob_compensation": False})
     d = derive(params)
-    torque_Nm = MasterController(params).step(RefSample(0.0, 0.0, 0.0), 0.0, 0.0, 0.0)
+    torque_Nm = MasterController(params).step(RefSample(0.0, 0.0, 0.0), 0.0, 0.0, 0.0, preload_N=6000.0)
     assert torque_Nm == pytest.approx(6000.0 * d.pitch_radius_m / float(params["reducer.ratio"]), rel=1e-12)
