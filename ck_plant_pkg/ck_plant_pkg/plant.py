@@ -150,7 +150,7 @@ class DrivePlant:
         self._cutting_force_N = float(cutting_force_N)
         if bad >= 0:
             raise SimulationDiverged(
-                f"plant state {STATE_NAMES[bad]!r} = {self.state[bad]!r} after step k = {k} "
+                f"plant state {STATE_NAMES[bad]!r} = {float(self.state[bad])!r} after step k = {k} "
                 f"(t = {time_s(k + 1, self._period_s):.6g} s): not finite or beyond protection.state_limit_m "
                 f"= {self._p[dyn.P_STATE_LIMIT_M]:g} m; inputs were master {master_torque_cmd_Nm!r} Nm, "
                 f"slave {slave_torque_cmd_Nm!r} Nm, cutting force {cutting_force_N!r} N"

@@ -35,7 +35,7 @@ from scipy import signal as sps
 from ck_analysis import metrics as m
 from ck_analysis.signals import RunSignals
 from ck_contract.derived import derive
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import BagError
 from ck_contract.params import Params
 from ck_plant_pkg.lumped import lumped_model, natural_frequencies_Hz, static_stiffness_N_per_m
 
@@ -141,10 +141,10 @@ def decompose(
     ``split_Hz`` is the control/vibration split (Hz); ``static_stiffness_N_per_m`` the drive's
     static stiffness (N/m) that turns the cutting force into a deflection; ``rack_pitch_m`` the
     rack pitch (m), the travel below which no geometric part is fitted. Raises
-    :class:`CkDriveError` for a recording of fewer than two steps.
+    :class:`BagError` for a recording of fewer than two steps.
     """
     if signals.steps < 2:
-        raise CkDriveError(f"an error budget needs at least 2 recorded steps; the recording has {signals.steps}")
+        raise BagError(f"an error budget needs at least 2 recorded steps; the recording has {signals.steps}")
     t = signals.time_s
     tool_m = m.tool_position_m(signals.carriage_m, signals.elastic_m)
     error_m = m.positioning_error_m(tool_m, signals.reference_m)

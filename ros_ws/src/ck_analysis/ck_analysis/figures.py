@@ -21,7 +21,7 @@ from ck_analysis import metrics as m
 from ck_analysis.analyze import ACCURACY_BAND_M, write_plots
 from ck_analysis.bag import BagData
 from ck_analysis.budget import PARTS, SOURCES, ErrorBudget
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import BagError
 
 FIGURE_SIZE_IN = (9.0, 4.0)
 DPI = 120
@@ -32,7 +32,7 @@ def _save(fig: Figure, path: Path) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=DPI)
     except OSError as exc:
-        raise CkDriveError(f"cannot write figure {str(path)!r}: {exc}") from None
+        raise BagError(f"cannot write figure {str(path)!r}: {exc}; allowed: a writable folder") from None
     return path
 
 

@@ -41,9 +41,9 @@ from ck_analysis.paper_report import PAPER_SHARES_PCT, build_tables, render_repo
 from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
+from ck_drive.run_spec import DRIVES, EXECUTORS, prepare
+from ck_drive.runner import RunFailed, execute
 
-DRIVES = ("dual", "single")
-EXECUTORS = ("direct", "composed", "processes")
 SENSITIVITY_PREFIX = "sensitivity_"
 PROGRESS_REFRESH_S = 1.0
 """How often the progress bar redraws its clock while runs go on (s)."""
@@ -95,9 +95,6 @@ def run_job(job: Job, executor: str, out_dir: Path) -> JobOutput:
     or a bag that cannot be analysed is recorded with its message under ``error``. ``wall_s``
     is the run's own wall time, ``job_wall_s`` the job's (run, analysis and figures).
     """
-    from ck_drive.run_spec import prepare
-    from ck_drive.runner import RunFailed, execute
-
     start_s = time.monotonic()
     bag_path = out_dir / "bags" / f"{job.name}.mcap"
     bag_path.unlink(missing_ok=True)

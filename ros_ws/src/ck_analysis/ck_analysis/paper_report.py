@@ -18,7 +18,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ck_analysis.sensitivity import SOURCES
+from ck_analysis.budget import SOURCES
 
 PAPER_SHARES_PCT = {"thermal": 38.0, "control": 22.0, "geometric": 18.0, "elastic": 12.0, "vibration": 10.0}
 """Paper Table 1: error shares at 50 kN, 12 m/min, ΔT = 5 °C (%)."""

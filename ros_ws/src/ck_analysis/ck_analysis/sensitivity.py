@@ -31,16 +31,16 @@ from typing import Any
 import numpy as np
 
 from ck_analysis import metrics as m
+from ck_analysis.budget import SOURCES
 from ck_contract import params as params_mod
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import BagError, ParameterError
 from ck_contract.params import Params
 from ck_contract.scenarios import builtin_scenario
 
 SCENARIO = "accuracy_10s"
 DRIVE = "dual"
-SOURCES = ("thermal", "control", "geometric", "elastic", "vibration")
-"""The paper's five sources, in the order of its Table 1."""
-PHYSICAL_SOURCES = ("thermal", "geometric", "elastic", "vibration")
+PHYSICAL_SOURCES = tuple(s for s in SOURCES if s != "control")
+"""The sources a parameter switches off; the control error has no such switch."""
 SCALED_LEVELS = (0.0, 0.5)
 """Levels run for the scaled sources besides the nominal run (level 1)."""
 RIGID_STRUCTURE_N_PER_M = float(params_mod.SCHEMA["carriage.structure_stiffness_N_per_m"].hi or math.inf)
@@ -66,11 +66,11 @@ def nominal_params() -> Params:
 def source_overrides(source: str, level: float, nominal: Params) -> dict[str, Any]:
     """Overrides that put physical ``source`` at ``level`` (0 = absent, 1 = nominal) of ``nominal``.
 
-    Raises :class:`CkDriveError` for an unknown source or a level outside [0, 1] (vibration:
+    Raises :class:`ParameterError` for an unknown source or a level outside [0, 1] (vibration:
     0 or 1 only).
     """
     if source not in PHYSICAL_SOURCES or not 0.0 <= level <= 1.0:
-        raise CkDriveError(f"sensitivity of {source!r} at level {level!r}; allowed: one of "
+        raise ParameterError(f"sensitivity of {source!r} at level {level!r}; allowed: one of "
                            f"{', '.join(PHYSICAL_SOURCES)} at a level in [0, 1]")
     if source == "thermal":
         return {"thermal.temperature_rise_K": level * float(nominal["thermal.temperature_rise_K"])}
@@ -82,7 +82,7 @@ def source_overrides(source: str, level: float, nominal: Params) -> dict[str, An
         return {"carriage.structure_stiffness_N_per_m":
                 min(stiffness / level, RIGID_STRUCTURE_N_PER_M) if level > 0.0 else RIGID_STRUCTURE_N_PER_M}
     if level not in (0.0, 1.0):
-        raise CkDriveError(f"vibration sensitivity at level {level!r}; allowed: 0 (mean mesh stiffness) or 1")
+        raise ParameterError(f"vibration sensitivity at level {level!r}; allowed: 0 (mean mesh stiffness) or 1")
     return {"gear.stiffness_model": ABSENT_MESH_MODEL if level == 0.0 else nominal["gear.stiffness_model"]}
 
 
@@ -120,11 +120,12 @@ def evaluate(nominal_error_m: np.ndarray, errors_m: Mapping[str, np.ndarray], va
     base (a shorter trace, from a run that stopped early, is compared over its length). Returns
     per source: the levels run with their ``max_error_um`` (level 1 is the nominal run),
     ``delta_max_um``, ``delta_trace_um``, ``share_pct`` (from Δmax) and ``trace_share_pct``;
-    plus ``nominal_max_error_um``. Raises :class:`CkDriveError` when a variant's trace is missing.
+    plus ``nominal_max_error_um``. Raises :class:`BagError` when a variant's trace is missing.
     """
     missing = [v.name for v in variants if v.name not in errors_m]
     if missing:
-        raise CkDriveError(f"sensitivity runs without an error trace: {', '.join(missing)}")
+        raise BagError(f"sensitivity runs without an error trace: {', '.join(missing)}; "
+                       "every run of sensitivity.plan() needs one")
     nominal = np.asarray(nominal_error_m, dtype=float)
     nominal_max = m.max_abs_error_um(nominal)
     curves: dict[str, dict[float, float]] = {s: {1.0: nominal_max} for s in PHYSICAL_SOURCES}

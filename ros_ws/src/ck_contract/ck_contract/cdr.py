@@ -26,14 +26,20 @@ Messages:
 
 The encoders also tell where the float64 values of their messages lie (``float64_runs``,
 :class:`Float64Run`), so that a reader takes the fields of many messages of one layout at once.
+
+A topic's contents (:mod:`ck_contract.records`) become a payload here, once, for every executor:
+:func:`joint_state_payload`, :func:`wrench_payload` and :func:`encode_clock` give the bytes the
+nodes publish (:mod:`ck_contract.messages`) and the direct executor records.
 """
 
 from __future__ import annotations
 
 import struct
 from collections.abc import Sequence
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import NamedTuple
+
+from ck_contract.records import JointFields, WrenchFields
 
 ENCAPSULATION = b"\x00\x01\x00\x00"
 """Encapsulation header of every payload: CDR, little endian, no options."""
@@ -184,6 +190,33 @@ def encode_clock(stamp_ns: int) -> bytes:
     """CDR payload of a ``rosgraph_msgs/msg/Clock`` at ``stamp_ns`` (ns)."""
     sec, nanosec = divmod(stamp_ns, _NS_PER_S)
     return _CLOCK.pack(ENCAPSULATION, sec, nanosec)
+
+
+_NO_TORQUE_NM = (0.0, 0.0, 0.0)
+
+
+@cache
+def _joint_state_encoder(names: tuple[str, ...]) -> JointStateEncoder:
+    """Encoder of the JointStates with joint ``names`` and an empty frame id, as every node sends them."""
+    return JointStateEncoder("", names)
+
+
+@cache
+def _wrench_encoder(frame_id: str) -> WrenchStampedEncoder:
+    """Encoder of the WrenchStampeds in ``frame_id``."""
+    return WrenchStampedEncoder(frame_id)
+
+
+def joint_state_payload(stamp_ns: int, fields: JointFields) -> bytes:
+    """Payload of the JointState with contents ``fields``, stamped ``stamp_ns`` (ns)."""
+    encoder = _joint_state_encoder(fields.names)
+    return encoder.encode(stamp_ns, fields.position, fields.velocity, fields.effort)
+
+
+def wrench_payload(stamp_ns: int, fields: WrenchFields) -> bytes:
+    """Payload of the WrenchStamped with contents ``fields`` (force along x; the other axes and
+    the torque zero), stamped ``stamp_ns`` (ns)."""
+    return _wrench_encoder(fields.frame_id).encode(stamp_ns, (fields.force_x_N, 0.0, 0.0), _NO_TORQUE_NM)
 
 
 @lru_cache(maxsize=64)

@@ -212,6 +212,7 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
 
     rclpy.init(args=args)
     node: LockstepNode | None = None
+    executor = None
     code = 0
     try:
         node = node_factory()
@@ -231,6 +232,10 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
         print(f"error: node {node.role if node else '?'!r}: {exc}", file=sys.stderr, flush=True)
         code = 1
     finally:
+        # The executor goes first: destroying a node it still holds can wait forever on the
+        # events queued for that node, which nobody takes once the loop has stopped.
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

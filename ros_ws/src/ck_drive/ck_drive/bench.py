@@ -125,7 +125,7 @@ def measure(executor: str, variant: str, rate_Hz: int, duration_s: float, folder
     period_s = float(spec.params["control.period_s"])
     clock = StepClock(spec.n_steps, period_s)
     writer = BagWriter(spec.bag_path, metadata=spec.metadata)
-    start = time.monotonic()
+    start, start_cpu_s = time.monotonic(), cpu_s()
     steps = _run_function(executor, variant)(spec, writer, clock)
     end, end_cpu_s = time.monotonic(), cpu_s()
     writer.close({"complete": "true", "steps": str(steps)})
@@ -134,7 +134,7 @@ def measure(executor: str, variant: str, rate_Hz: int, duration_s: float, folder
     first_s, first_steps, first_cpu_s = clock.first
     stepped = steps - first_steps
     if stepped == 0:  # every step completed before the first look: no stepping window of its own
-        first_s, stepped, first_cpu_s = start, steps, 0.0
+        first_s, stepped, first_cpu_s = start, steps, start_cpu_s
     stepping_s = end - first_s
     return {
         "steps": steps,

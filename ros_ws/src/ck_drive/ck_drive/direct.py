@@ -1,12 +1,12 @@
 """The ``direct`` executor: the step schedule called in-process, no ROS graph.
 
 It records the same topics, with the same CDR bytes the nodes publish (their payloads come from
-the same functions, :mod:`ck_contract.messages`), under the same namespace.
+the same functions, in :mod:`ck_contract.cdr`), under the same namespace.
 """
 
 from __future__ import annotations
 
-from ck_contract import messages
+from ck_contract import cdr
 from ck_contract import topics as t
 from ck_contract.records import JointFields, WrenchFields
 from ck_contract.timebase import period_ns
@@ -36,11 +36,11 @@ class BagSink:
     def __call__(self, k: int, topic: str, fields: JointFields | WrenchFields | None) -> None:
         stamp_ns = k * self._period_ns  # ck_contract.timebase.stamp_ns, with the period in ns taken once
         if fields is None:
-            data = messages.clock(stamp_ns)
+            data = cdr.encode_clock(stamp_ns)
         elif type(fields) is JointFields:
-            data = messages.joint_state(stamp_ns, fields)
+            data = cdr.joint_state_payload(stamp_ns, fields)
         else:
-            data = messages.wrench(stamp_ns, fields)
+            data = cdr.wrench_payload(stamp_ns, fields)
         self._write(self._names[topic], stamp_ns, data)
 
 

@@ -207,16 +207,23 @@ def describe_exit(code: int) -> str:
     return f"exited with code {code}"
 
 
+def _log_lines(log_path: Path) -> list[str]:
+    """The lines a node process wrote, stripped; none when its log cannot be read."""
+    try:
+        return [line.strip() for line in log_path.read_text(encoding="utf-8", errors="replace").splitlines()]
+    except OSError:
+        return []
+
+
+def reported_error(log_path: Path) -> str:
+    """The node's own last 'error:' line, if it wrote one."""
+    errors = [line for line in _log_lines(log_path) if line.startswith("error:")]
+    return errors[-1][len("error:"):].strip() if errors else ""
+
+
 def last_error_line(log_path: Path) -> str:
     """The node's own last 'error:' line; else its last line (an uncaught exception's), if any."""
-    try:
-        lines = [line.strip() for line in log_path.read_text(encoding="utf-8", errors="replace").splitlines()]
-    except OSError:
-        return ""
-    errors = [line for line in lines if line.startswith("error:")]
-    if errors:
-        return errors[-1][len("error:"):].strip()
-    return next((line for line in reversed(lines) if line), "")
+    return reported_error(log_path) or next((line for line in reversed(_log_lines(log_path)) if line), "")
 
 
 @interrupts_raise()
@@ -240,14 +247,18 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 )
 
         def check() -> None:
+            # A node fails when it exits non-zero, or as soon as it reports an error (it may take
+            # a while to exit, or hang doing so).
             for role, child in children.items():
                 code = child.poll()
-                if code is not None and code != 0:
-                    own = last_error_line(logs[role])
-                    outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
-                    detail = f"; it reported: {own}" if own else ""
-                    raise NodeFailure(role, f"process {child.pid} {describe_exit(code)}{detail}; "
-                                            f"its topics {outputs} went quiet (recorded: {quiet_topics(recorder)})")
+                if code == 0 or (code is None and not reported_error(logs[role])):
+                    continue
+                own = last_error_line(logs[role])
+                outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
+                detail = f"; it reported: {own}" if own else ""
+                state = "has not exited yet" if code is None else describe_exit(code)
+                raise NodeFailure(role, f"process {child.pid} {state}{detail}; "
+                                        f"its topics {outputs} went quiet (recorded: {quiet_topics(recorder)})")
 
         with ros_context(run.lease, run.params_path) as context:
             recorder = RecorderNode(writer, context=context, namespace=NAMESPACE)

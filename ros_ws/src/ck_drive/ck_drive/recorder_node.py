@@ -76,11 +76,6 @@ class RecorderNode(Node):
         return self._announced
 
     @property
-    def announced(self) -> bool:
-        """True once the recorder told the plant it is ready."""
-        return self._announced
-
-    @property
     def done(self) -> bool:
         """True when every topic holds one message per step."""
         return self._incomplete == 0

@@ -6,7 +6,10 @@ crossovers (∠L = -180°): the upper margin is the smallest GM above 0 dB (the 
 destabilises the loop, +inf if none), the lower margin the largest GM below 0 dB (the gain
 reduction that destabilises a conditionally stable loop, -inf if none); all in (0, Nyquist).
 Bandwidth: first frequency where the closed-loop magnitude falls below 1/√2 of its value at the
-lowest grid frequency. Frequencies in Hz.
+lowest grid frequency (``bandwidth`` in MATLAB). It is a level crossing, so it jumps where a dip
+of ``|T|`` touches that level (a resonance that lifts ``|T|`` again above the bandwidth): a design
+read on it must keep ``|T|`` below the level beyond it, which :func:`peak_dB` measures. Frequencies
+in Hz.
 """
 
 from __future__ import annotations
@@ -50,9 +53,15 @@ def select_margins(gm: np.ndarray, w180_Hz: np.ndarray, pm: np.ndarray, wc_Hz: n
 
 
 def response(sys: control.LTI, freqs_Hz: np.ndarray) -> np.ndarray:
-    """Complex frequency response of a SISO discrete system on the unit circle at ``freqs_Hz``."""
-    z = np.exp(2j * np.pi * np.asarray(freqs_Hz) * sys.dt)
-    return np.asarray(sys(z)).reshape(-1)
+    """Complex frequency response of a SISO discrete system on the unit circle at ``freqs_Hz``
+    (a state-space system by one batched solve of ``(zI - A) X = B`` over all frequencies)."""
+    z = np.exp(2j * np.pi * np.asarray(freqs_Hz, dtype=float).reshape(-1) * sys.dt)
+    if not isinstance(sys, control.StateSpace):
+        return np.asarray(sys(z)).reshape(-1)
+    n = sys.nstates
+    resolvent = z[:, None, None] * np.eye(n) - sys.A
+    x = np.linalg.solve(resolvent, np.broadcast_to(sys.B.astype(complex), (z.size, n, 1)))
+    return (sys.C @ x).reshape(-1) + sys.D[0, 0]
 
 
 def grid_Hz(sys: control.LTI, points: int = GRID_POINTS) -> np.ndarray:
@@ -108,6 +117,19 @@ def bandwidth_Hz(closed: control.LTI, points: int = GRID_POINTS) -> float:
         return float(abs(response(closed, np.array([x]))[0]) - mag[0] / math.sqrt(2.0))
 
     return float(brentq(excess, f[i - 1], f[i]))
+
+
+def peak_dB(closed: control.LTI, from_Hz: float, points: int = GRID_POINTS) -> tuple[float, float]:
+    """Largest closed-loop magnitude at and above ``from_Hz`` relative to its value at the lowest
+    grid frequency (dB), and the frequency it is read at (Hz), on the grid of :func:`grid_Hz`.
+
+    A maximum over a fixed grid, so it moves continuously with the loop's gains (unlike a level
+    crossing); a grid step of 0.3 % reads a resonance with damping ratio ≥ 0.05 to 0.003 dB.
+    """
+    f = grid_Hz(closed, points)
+    mag = np.abs(response(closed, np.concatenate(([f[0]], f[f >= from_Hz]))))
+    i = int(np.argmax(mag[1:]))
+    return float(20.0 * np.log10(mag[1 + i] / mag[0])), float(f[f >= from_Hz][i])
 
 
 def complementary(loop: control.LTI) -> control.LTI:

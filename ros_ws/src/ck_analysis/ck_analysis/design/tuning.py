@@ -2,19 +2,28 @@
 
 Each step fixes one group of gains from a target, with the loops tuned before it closed:
 
-1. master speed PI: crossover ``ω_s = speed_crossover_fraction · 2π f_1`` on the rigid inertia
-   ``J_tot = M_tot (r/i)²`` (``Kv = ω_s J_tot``), ``Ti = speed_integral_ratio / ω_s``;
+1. master speed PI: crossover ``ω_s = φ · 2π f_1`` (``φ`` the speed-crossover fraction) on the
+   rigid inertia ``J_tot = M_tot (r/i)²`` (``Kv = ω_s J_tot``), ``Ti = speed_integral_ratio / ω_s``;
 2. slave speed coupling: ``Ks`` gives the slave branch mode (slave motor on its branch spring) the
    damping ratio ``sync_damping_ratio``: ``Ks = ζ · 2 √(k_b m_motor) · (r/i)²``;
-3. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``, ``Kf`` by root finding for the force
-   loop's closed-loop bandwidth ``force_bandwidth_Hz`` (checked against the first mode);
+3. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``; ``Kf`` is the largest gain for which
+   the closed force loop ``T = L/(1+L)`` stays at or below -3 dB at and above ``f_bw =
+   force_bandwidth_Hz``, found by root finding on ``max_{f ≥ f_bw} |T(f)|/|T(0)|`` (continuous in
+   ``Kf``). Where ``|T|`` rolls off monotonically this puts the -3 dB bandwidth at ``f_bw``; where a
+   mode lifts ``|T|`` again above ``f_bw`` the mode's peak is held at -3 dB and the bandwidth ends
+   below ``f_bw`` (:func:`check_targets` says so);
 4. master position gain ``Kp`` by root finding for ``position_phase_margin_deg``;
 5. baseline PID: ``Ti = baseline_integral_ratio / ω_c``; at each crossover ``ω_c`` the derivative
    time is solved for ``baseline_phase_margin_deg`` and ``Kp`` for ``|L(jω_c)| = 1``; ``ω_c`` is the
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
 Steps 3-4 are repeated until no gain moves by more than 0.1 % (each changes the loop the
-other sees). Gains in SI as named.
+other sees). Unless ``speed_crossover_fraction`` fixes it, ``φ`` is solved by a bracketing root
+search for the position loop's gain margin ``position_gain_margin_dB`` (steps 1-4 at each trial
+``φ``; the margin falls continuously as the speed loop, and with it ``Kp``, gets faster): the
+fastest speed loop whose position loop, tuned for its phase margin, keeps that gain margin.
+The force and position loops are linear in ``Kf`` and ``Kp`` (the gain multiplies every path of
+the broken signal), so each search scales one loop built at unit gain. Gains in SI as named.
 """
 
 from __future__ import annotations
@@ -23,12 +32,13 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
+import control
 import numpy as np
 from scipy.optimize import brentq
 
 from ck_analysis.design.control_laws import baseline_law
 from ck_analysis.design.loops import loop_transfer
-from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_grid, phase_margin_deg, response
+from ck_analysis.design.margins import complementary, margins_grid, peak_dB, phase_margin_deg, response
 from ck_analysis.design.plant_model import sampled_plant
 from ck_analysis.design.stiffness_modes import modes
 from ck_contract.derived import derive
@@ -38,6 +48,9 @@ Params = Mapping[str, float | int | str | bool]
 MAX_PASSES = 4
 PASS_TOLERANCE = 1e-3  # relative change of every gain that ends the passes
 SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
+FRACTION_SEARCH = (0.15, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
+FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (0.01 dB of gain margin)
+HALF_POWER_DB = 20.0 * math.log10(1.0 / math.sqrt(2.0))  # -3.01 dB
 
 
 @dataclass(frozen=True)
@@ -45,10 +58,11 @@ class TuningTargets:
     """Targets and shape ratios of the tuner (dimensionless unless named)."""
 
     position_phase_margin_deg: float = 62.0  # paper
-    speed_crossover_fraction: float = 0.25  # speed-loop crossover / first mode
+    position_gain_margin_dB: float = 12.0  # paper: sets the speed-crossover fraction
+    speed_crossover_fraction: float | None = None  # speed-loop crossover / first mode; None: solved for the GM
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
-    force_bandwidth_Hz: float = 50.0  # paper
+    force_bandwidth_Hz: float = 50.0  # paper; |T| of the force loop kept ≤ -3 dB at and above it
     force_integral_ratio: float = 0.3  # 2π f_bw Ti_F (integral-dominant force loop)
     force_mode_factor: float = 2.0  # warn when the force bandwidth exceeds first mode / factor
     baseline_phase_margin_deg: float = 50.0  # paper
@@ -60,12 +74,21 @@ def _lever_m_per_rad(p: Params) -> float:
     return derive(p).pitch_radius_m / float(p["reducer.ratio"])
 
 
-def speed_gains(p: Params, t: TuningTargets) -> dict[str, float]:
-    """Master speed PI from the crossover fraction of the first mode."""
-    w_s = t.speed_crossover_fraction * 2.0 * math.pi * modes(p)[0].frequency_Hz
-    inertia = derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2
-    return {"master.speed_gain_Nms_per_rad": w_s * inertia,
+def _rigid_inertia_kg_m2(p: Params) -> float:
+    return derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2
+
+
+def speed_gains(p: Params, fraction: float, t: TuningTargets) -> dict[str, float]:
+    """Master speed PI for a crossover at ``fraction`` of the first mode."""
+    w_s = fraction * 2.0 * math.pi * modes(p)[0].frequency_Hz
+    return {"master.speed_gain_Nms_per_rad": w_s * _rigid_inertia_kg_m2(p),
             "master.speed_integral_time_s": t.speed_integral_ratio / w_s}
+
+
+def speed_crossover_fraction_of(p: Params) -> float:
+    """Speed-loop crossover of ``p``'s speed gain on the rigid inertia over the first mode."""
+    w_s = float(p["master.speed_gain_Nms_per_rad"]) / _rigid_inertia_kg_m2(p)
+    return w_s / (2.0 * math.pi * modes(p)[0].frequency_Hz)
 
 
 def sync_gain(p: Params, t: TuningTargets) -> dict[str, float]:
@@ -74,8 +97,9 @@ def sync_gain(p: Params, t: TuningTargets) -> dict[str, float]:
     return {"slave.speed_sync_gain_Nms_per_rad": t.sync_damping_ratio * critical * _lever_m_per_rad(p) ** 2}
 
 
-def _root(fn: Callable[[float], float], lo: float, hi: float, grow: float) -> float:
-    """Root of ``fn`` (positive at ``lo``) on a geometric scan from ``lo`` up to ``hi``, refined by brentq."""
+def _root(fn: Callable[[float], float], lo: float, hi: float, grow: float, xtol: float = SEARCH_XTOL) -> float:
+    """First root of ``fn`` (positive at ``lo``) on a geometric scan from ``lo`` up to ``hi``, refined by
+    brentq to the relative tolerance ``xtol``; ``lo`` or ``hi`` when ``fn`` has no sign change there."""
     a, fa = lo, fn(lo)
     if fa <= 0.0:
         return lo
@@ -83,72 +107,73 @@ def _root(fn: Callable[[float], float], lo: float, hi: float, grow: float) -> fl
         b = min(a * grow, hi)
         fb = fn(b)
         if fb <= 0.0:
-            return float(brentq(fn, a, b, xtol=SEARCH_XTOL * a))
+            return float(brentq(fn, a, b, xtol=xtol * a))
         a = b
     return hi
 
 
 def force_gains(p: Params, t: TuningTargets) -> dict[str, float]:
-    """Slave force PI for the closed-loop bandwidth target (integral time from the target)."""
+    """Slave force PI: integral time from the target, ``Kf`` the largest gain that keeps the closed
+    force loop at or below -3 dB at and above ``force_bandwidth_Hz`` (module text, step 3)."""
     ti = t.force_integral_ratio / (2.0 * math.pi * t.force_bandwidth_Hz)
+    unit = loop_transfer({**p, "slave.force_gain": 1.0, "slave.force_integral_time_s": ti}, "force")
 
-    def shortfall_Hz(kf: float) -> float:
-        loop = loop_transfer({**p, "slave.force_gain": kf, "slave.force_integral_time_s": ti}, "force")
-        return t.force_bandwidth_Hz - bandwidth_Hz(complementary(loop))
+    def headroom_dB(kf: float) -> float:
+        return HALF_POWER_DB - peak_dB(complementary(kf * unit), t.force_bandwidth_Hz)[0]
 
-    return {"slave.force_gain": _root(shortfall_Hz, 1e-3, 10.0, 2.0), "slave.force_integral_time_s": ti}
+    return {"slave.force_gain": _root(headroom_dB, 1e-3, 10.0, 2.0), "slave.force_integral_time_s": ti}
 
 
 def position_gain(p: Params, t: TuningTargets) -> dict[str, float]:
     """Master position gain for the phase-margin target."""
+    unit = loop_transfer({**p, "master.position_gain_per_s": 1.0}, "position")
+
     def excess_deg(kp: float) -> float:
-        pm = margins_grid(loop_transfer({**p, "master.position_gain_per_s": kp}, "position")).phase_margin_deg
-        return pm - t.position_phase_margin_deg
+        return margins_grid(kp * unit).phase_margin_deg - t.position_phase_margin_deg
 
     return {"master.position_gain_per_s": _root(excess_deg, 0.5, 1e4, 2.0)}
 
 
-def _pid_shape(p: Params, crossover_Hz: float, derivative_ratio: float, t: TuningTargets) -> dict[str, float]:
+def _pid_loop(p: Params, plant: control.StateSpace, crossover_Hz: float) -> complex:
+    """Baseline loop ``L = -C P`` at one frequency (``plant``: master torque -> position)."""
+    f = np.array([crossover_Hz])
+    return complex(-(response(baseline_law(p)[0, 1], f) * response(plant, f))[0])
+
+
+def _pid_shape(p: Params, plant: control.StateSpace, crossover_Hz: float, derivative_ratio: float,
+               t: TuningTargets) -> dict[str, float]:
     """Parallel PID gains with the given shape scaled to |L| = 1 at the crossover."""
     w = 2.0 * math.pi * crossover_Hz
     unit = {"baseline.kp_N_per_m": 1.0, "baseline.ki_N_per_m_s": w / t.baseline_integral_ratio,
             "baseline.kd_Ns_per_m": derivative_ratio / w}
-    q = {**p, **unit}
-    f = np.array([crossover_Hz])
-    plant = sampled_plant(q)[0, 0]  # master torque -> position
-    value = -(response(baseline_law(q)[0, 1], f) * response(plant, f))[0]
-    return {name: gain / abs(value) for name, gain in unit.items()}
+    scale = abs(_pid_loop({**p, **unit}, plant, crossover_Hz))
+    return {name: gain / scale for name, gain in unit.items()}
 
 
-def _pid_phase_margin_deg(p: Params, crossover_Hz: float, derivative_ratio: float, t: TuningTargets) -> float:
-    q = {**p, **_pid_shape(p, crossover_Hz, derivative_ratio, t)}
-    value = response(loop_transfer(q, "baseline"), np.array([crossover_Hz]))[0]
-    return float(phase_margin_deg(np.degrees(np.angle(value))))
-
-
-def _pid_at(p: Params, crossover_Hz: float, t: TuningTargets) -> dict[str, float]:
+def _pid_at(p: Params, plant: control.StateSpace, crossover_Hz: float, t: TuningTargets) -> dict[str, float]:
     def excess_deg(ratio: float) -> float:
-        return t.baseline_phase_margin_deg - _pid_phase_margin_deg(p, crossover_Hz, ratio, t)
+        value = _pid_loop({**p, **_pid_shape(p, plant, crossover_Hz, ratio, t)}, plant, crossover_Hz)
+        return t.baseline_phase_margin_deg - float(phase_margin_deg(math.degrees(np.angle(value))))
 
-    return _pid_shape(p, crossover_Hz, _root(excess_deg, 1e-2, 1e2, 1.5), t)
+    return _pid_shape(p, plant, crossover_Hz, _root(excess_deg, 1e-2, 1e2, 1.5), t)
 
 
 def baseline_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     """Baseline PID of the single-motor drive for the phase-margin target (see module text)."""
     single = {**p, "control.drive": "single"}
+    plant = sampled_plant(single)[0, 0]
 
     def excess_dB(crossover_Hz: float) -> float:
-        q = {**single, **_pid_at(single, crossover_Hz, t)}
+        q = {**single, **_pid_at(single, plant, crossover_Hz, t)}
         return margins_grid(loop_transfer(q, "baseline")).gain_margin_dB - t.baseline_gain_margin_dB
 
-    return _pid_at(single, _root(excess_dB, 0.2, modes(single)[0].frequency_Hz, 1.3), t)
+    return _pid_at(single, plant, _root(excess_dB, 0.2, modes(single)[0].frequency_Hz, 1.3), t)
 
 
-def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
-    """All tuned gains (parameter name -> value) of the parameter set ``p``."""
-    t = targets or TuningTargets()
-    gains = {**speed_gains(p, t), **sync_gain(p, t)}
-    w_s = gains["master.speed_gain_Nms_per_rad"] / (derive(p).total_mass_kg * _lever_m_per_rad(p) ** 2)
+def cascade_gains(p: Params, fraction: float, t: TuningTargets) -> dict[str, float]:
+    """Master and slave gains (steps 1-4) for a speed crossover at ``fraction`` of the first mode."""
+    gains = {**speed_gains(p, fraction, t), **sync_gain(p, t)}
+    w_s = gains["master.speed_gain_Nms_per_rad"] / _rigid_inertia_kg_m2(p)
     gains["master.position_gain_per_s"] = w_s / 4.0  # provisional, well inside the speed loop
     for _ in range(MAX_PASSES):
         before = dict(gains)
@@ -156,6 +181,30 @@ def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
         gains.update(position_gain({**p, **gains}, t))
         if all(abs(gains[k] / before[k] - 1.0) < PASS_TOLERANCE for k in before):
             break
+    return gains
+
+
+def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:
+    """Cascade gains at the fixed ``speed_crossover_fraction``, or at the fraction solved for the
+    position loop's gain margin (module text)."""
+    if t.speed_crossover_fraction is not None:
+        return cascade_gains(p, t.speed_crossover_fraction, t)
+    trials: dict[float, dict[str, float]] = {}
+
+    def excess_dB(fraction: float) -> float:
+        trials[fraction] = cascade_gains(p, fraction, t)
+        loop = loop_transfer({**p, **trials[fraction]}, "position")
+        return margins_grid(loop).gain_margin_dB - t.position_gain_margin_dB
+
+    lo, hi, grow = FRACTION_SEARCH
+    fraction = _root(excess_dB, lo, hi, grow, FRACTION_XTOL)
+    return trials[fraction] if fraction in trials else cascade_gains(p, fraction, t)
+
+
+def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
+    """All tuned gains (parameter name -> value) of the parameter set ``p``."""
+    t = targets or TuningTargets()
+    gains = tuned_cascade(p, t)
     gains.update(baseline_gains({**p, **gains}, t))
     return gains
 
