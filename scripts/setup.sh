@@ -19,6 +19,7 @@ pip_install() {
     grep -v '^WARNING: Location' "$log" >&2; echo "setup: pip install $* failed (log: $log)" >&2; exit 1; }
 }
 : >"$log"
+pip_install --upgrade pip==26.3 setuptools==79.0.1 wheel==0.48.0
 pip_install -r requirements.txt
 .venv/bin/python -c "import rclpy, mcap, numba, control" >/dev/null
 pkgs=(ros_ws/src/ck_contract ck_plant_pkg ck_master_ctrl_pkg ck_slave_force_pkg ck_dob_pkg ros_ws/src/ck_analysis ros_ws/src/ck_drive)

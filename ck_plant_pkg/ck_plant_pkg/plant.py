@@ -165,7 +165,7 @@ class DrivePlant:
         master_N, slave_N, friction_N, geometric_m = dyn.output_forces(self.state, self._p)
         thermal_m = thermal_error_m(x_m, t_s, *self._thermal)
         elastic_m = elastic_error_m(self._cutting_force_N, self._structure_N_per_m)
-        unquantised_m = x_m - thermal_m + elastic_m
+        unquantised_m = x_m - thermal_m  # the tool-side deflection is not seen by the scale
         scale_m = quantise_m(unquantised_m, self._resolution_m)
         return PlantOutputs(
             t_s=t_s,

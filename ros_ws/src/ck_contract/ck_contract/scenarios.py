@@ -96,13 +96,12 @@ def iso230_2_cycle(
 
 
 def _moves_duration_bound_s(start_m: float, moves: list[dict[str, float]], v_m_s: float) -> float:
-    """Upper bound of a move sequence's duration: trapezoid time + jerk phases + dwell + 0.5 s."""
+    """Upper bound of a move sequence's duration (s): per move ``d/v + v/a + a/j`` (the exact time of
+    a jerk-limited move that reaches ``v``; a shorter move needs at most 2 ms more) + dwell, + 0.5 s."""
     t = 0.5
     x = start_m
     for mv in moves:
-        dist = abs(mv["to_m"] - x)
-        t += dist / v_m_s + v_m_s / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3 + 2.0 * math.sqrt(dist / ACCEL_M_S2)
-        t += mv["dwell_s"]
+        t += abs(mv["to_m"] - x) / v_m_s + v_m_s / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3 + mv["dwell_s"]
         x = mv["to_m"]
     return math.ceil(t)
 
@@ -121,13 +120,14 @@ def _builtin(name: str) -> Scenario:
     if name == "sine":
         return {
             "name": "sine",
-            "summary": "5 mm, 2 Hz sine tracking over 3 s (paper Table 3, Fig. 6)",
+            "summary": "2 mm, 1 Hz sine tracking over 3 s (paper Table 3, Fig. 6)",
             "duration_s": 3.0,
-            "trajectory": {"kind": "sine", "offset_m": 0.0, "amplitude_m": 0.005, "freq_Hz": 2.0,
+            # Peak acceleration 2 mm (2 pi 1 Hz)^2 = 0.08 m/s², inside what the preload holds.
+            "trajectory": {"kind": "sine", "offset_m": 0.0, "amplitude_m": 0.002, "freq_Hz": 1.0,
                            "start_s": 0.0, "ramp_cycles": 1},
             "force": {"kind": "constant", "force_N": 0.0},
             "overrides": {},
-            "analysis": {"groups": ["tracking", "reversal", "preload"], "sine": {"freq_Hz": 2.0, "start_s": 0.5}},
+            "analysis": {"groups": ["tracking", "reversal", "preload"], "sine": {"freq_Hz": 1.0, "start_s": 1.0}},
         }
     if name == "reversal_disturbance":
         return {

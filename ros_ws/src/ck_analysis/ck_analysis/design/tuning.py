@@ -18,10 +18,11 @@ Each step fixes one group of gains from a target, with the loops tuned before it
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
 Steps 3-4 are repeated until no gain moves by more than 0.1 % (each changes the loop the
-other sees). Unless ``speed_crossover_fraction`` fixes it, ``φ`` is solved by a bracketing root
-search for the position loop's gain margin ``position_gain_margin_dB`` (steps 1-4 at each trial
-``φ``; the margin falls continuously as the speed loop, and with it ``Kp``, gets faster): the
-fastest speed loop whose position loop, tuned for its phase margin, keeps that gain margin.
+other sees). Unless ``speed_crossover_fraction`` fixes it, ``φ`` is the largest fraction for which
+the position loop, tuned for its phase margin, keeps ``position_gain_margin_dB`` and the speed loop
+(position loop open) keeps ``speed_phase_margin_deg``: a bracketing root search (steps 1-4 at each
+trial ``φ``) on the smaller relative excess of the two margins, each falling continuously as the
+speed loop gets faster. Whichever margin reaches its target first sets ``φ``.
 The force and position loops are linear in ``Kf`` and ``Kp`` (the gain multiplies every path of
 the broken signal), so each search scales one loop built at unit gain. Gains in SI as named.
 """
@@ -58,8 +59,9 @@ class TuningTargets:
     """Targets and shape ratios of the tuner (dimensionless unless named)."""
 
     position_phase_margin_deg: float = 62.0  # paper
-    position_gain_margin_dB: float = 12.0  # paper: sets the speed-crossover fraction
-    speed_crossover_fraction: float | None = None  # speed-loop crossover / first mode; None: solved for the GM
+    position_gain_margin_dB: float = 12.0  # paper: bounds the speed-crossover fraction
+    speed_phase_margin_deg: float = 45.0  # the speed loop's own bound on the speed-crossover fraction
+    speed_crossover_fraction: float | None = None  # speed-loop crossover / first mode; None: solved (module text)
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
     force_bandwidth_Hz: float = 50.0  # paper; |T| of the force loop kept ≤ -3 dB at and above it
@@ -184,20 +186,27 @@ def cascade_gains(p: Params, fraction: float, t: TuningTargets) -> dict[str, flo
     return gains
 
 
+def margin_excess(p: Params, t: TuningTargets) -> float:
+    """Smaller relative excess of the position loop's gain margin and the speed loop's phase margin
+    over their targets (``GM / GM_target - 1``, ``PM / PM_target - 1``): negative once either falls short."""
+    position = margins_grid(loop_transfer(p, "position")).gain_margin_dB / t.position_gain_margin_dB
+    speed = margins_grid(loop_transfer(p, "speed")).phase_margin_deg / t.speed_phase_margin_deg
+    return min(position, speed) - 1.0
+
+
 def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:
-    """Cascade gains at the fixed ``speed_crossover_fraction``, or at the fraction solved for the
-    position loop's gain margin (module text)."""
+    """Cascade gains at the fixed ``speed_crossover_fraction``, or else at the largest fraction for
+    which :func:`margin_excess` stays ≥ 0 (module text)."""
     if t.speed_crossover_fraction is not None:
         return cascade_gains(p, t.speed_crossover_fraction, t)
     trials: dict[float, dict[str, float]] = {}
 
-    def excess_dB(fraction: float) -> float:
+    def excess(fraction: float) -> float:
         trials[fraction] = cascade_gains(p, fraction, t)
-        loop = loop_transfer({**p, **trials[fraction]}, "position")
-        return margins_grid(loop).gain_margin_dB - t.position_gain_margin_dB
+        return margin_excess({**p, **trials[fraction]}, t)
 
     lo, hi, grow = FRACTION_SEARCH
-    fraction = _root(excess_dB, lo, hi, grow, FRACTION_XTOL)
+    fraction = _root(excess, lo, hi, grow, FRACTION_XTOL)
     return trials[fraction] if fraction in trials else cascade_gains(p, fraction, t)
 
 
