@@ -6,9 +6,10 @@ At each control step ``k`` (period ``T``):
   drives) or ``max(slave.preload_min_N, slave.preload_ratio * |d_hat|)`` (mode ``adaptive``,
   ``d_hat`` the disturbance estimate in N);
 - rate limit: ``|F_k - F_{k-1}| <= slave.preload_rate_N_per_s * T``, so the preload never kicks;
-- saturation: ``F_k <= 0.9 F_lim`` (``derived.preload_cap_N``), ``F_lim = derived.motor_force_limit_N`` (the force one motor
-  can hold at the rack). The 10 % left over is torque headroom for the slave's force-loop
-  correction and speed coupling on top of the preload feedforward.
+- saturation: ``F_k <= 0.9 F_lim`` (``derived.preload_cap_N``), ``F_lim =
+  derived.motor_force_limit_N`` (the force one motor can hold at the rack). The 10 % left over
+  is torque headroom for the slave's force-loop correction and speed coupling on top of the
+  preload feedforward.
 
 The state before step 0 is :attr:`PreloadScheduler.initial_N`, the saturated target with a zero
 estimate; the plant starts with this preload, so the first step does not ramp from 0. In

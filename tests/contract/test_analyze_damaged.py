@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ck_drive.cli import main
+from ck_analysis.cli import main
 
 BOUNDED = settings(max_examples=40, deadline=None)
 FOOTER = struct.Struct("<BQQQI8s")  # opcode, length, summary start, summary offset start, summary CRC, magic

@@ -45,7 +45,7 @@ def test_every_package_is_built(install_base: Path) -> None:
         marker = install_base / pkg / "share" / "ament_index" / "resource_index" / "packages" / pkg
         assert marker.is_file(), pkg
     assert (install_base / "ck_contract" / "share" / "ck_contract" / "config" / "ck61250.yaml").is_file()
-    for pkg, exe in [*EXECUTABLES.values(), ("ck_drive", "recorder_node"), ("ck_drive", "ckdrive")]:
+    for pkg, exe in [*EXECUTABLES.values(), ("ck_drive", "recorder_node"), ("ck_analysis", "ckdrive")]:
         path = install_base / pkg / "lib" / pkg / exe
         assert path.is_file() and os.access(path, os.X_OK), path
 

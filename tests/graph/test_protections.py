@@ -14,7 +14,7 @@ import pytest
 from helpers import launched, run_status
 
 from ck_analysis.bag import read_bag
-from ck_drive.cli import main
+from ck_analysis.cli import main
 
 EXECUTORS = ["direct", "processes"]
 RUN_TIMEOUT_S = 80.0

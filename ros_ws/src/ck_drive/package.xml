@@ -11,7 +11,6 @@
   <exec_depend>ck_master_ctrl_pkg</exec_depend>
   <exec_depend>ck_slave_force_pkg</exec_depend>
   <exec_depend>ck_dob_pkg</exec_depend>
-  <exec_depend>ck_analysis</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

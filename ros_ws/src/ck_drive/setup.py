@@ -18,8 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'recorder_node = ck_drive.recorder_node:main',
-            'ckdrive = ck_drive.cli:console_main'
+            'recorder_node = ck_drive.recorder_node:main'
         ],
     },
 )

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from ck_drive.cli import main
+from ck_analysis.cli import main
 
 GOOD_YAML = "/**:\n  ros__parameters:\n    carriage:\n      mass_kg: 12000.0\n"
 

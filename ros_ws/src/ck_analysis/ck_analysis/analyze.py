@@ -33,6 +33,9 @@ PROTECTION = "protection"
 REVERSAL_WINDOW_S = 0.1
 """Window after (error) and either side of (lost motion) each reversal, s."""
 SETTLING_BAND_FRACTION = 0.02
+# In-position window of a CNC axis ("exact stop fine", SINUMERIK MD36010 default 0.01 mm): the
+# step has settled when the tool stays within this distance of the commanded target.
+IN_POSITION_WINDOW_M = 10e-6
 """Settling band: ±2 % of the measured step amplitude."""
 STEADY_STATE_TAIL_FRACTION = 0.1
 """Steady state: the last 10 % of the step window."""
@@ -151,6 +154,9 @@ def _step_metrics(run: _Run, step: Spec, sine: Spec | None) -> dict[str, float]:
         "steady_state_error_um": m.steady_state_error_um(run.error_m[mask], STEADY_STATE_TAIL_FRACTION),
         "overshoot_pct": m.overshoot_pct(y, initial, final),
         "settling_time_ms": m.time_to_band_s(run.t[mask], y, final, band, at_s) * m.MS_PER_S,
+        "in_position_time_ms": m.time_to_band_s(
+            run.t[mask], y, float(run.s.reference_m[mask][-1]), IN_POSITION_WINDOW_M, at_s
+        ) * m.MS_PER_S,
     }
 
 

@@ -231,6 +231,8 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
                 "Into ±2 % of the step for good; the paper states no band, and 5 ms for a 10 t carriage asks "
                 "for a bandwidth above its own 50 Hz force loop."),
+            Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
+                "Until the tool stays within the 10 µm CNC in-position window of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),
                 "Harmonics 2-10 of the reference frequency only; mesh-frequency ripple, the paper's stated cause, "
                 "is not a harmonic of the reference and is counted in THD+N (next row)."),
@@ -294,6 +296,9 @@ TABLE7 = (
                "Both drives carry the same thermal growth (the scale grows with the bed), which adds to both."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
                "Into ±2 % of a 0.1 mm step, measured the same way on both drives."),
+    Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
+               "Until the tool stays within the 10 µm in-position window of the target; the paper's settling "
+               "band is not stated, so its numbers stand beside both of ours."),
     Comparison("overshoot, step", "%", None, None, "step", "tracking", "overshoot_pct",
                "The paper reports overshoot and limit cycles for the baseline without numbers."),
     Comparison("max error during the cut", "µm", None, None, "reversal_disturbance", "disturbance", "max_error_um",

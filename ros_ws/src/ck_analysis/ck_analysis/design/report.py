@@ -21,12 +21,14 @@ from ck_analysis.design.disturbance import rejection_table
 from ck_analysis.design.gear_strength import strength_check
 from ck_analysis.design.identify import cross_check
 from ck_analysis.design.loops import LOOP_BREAKS, closed_loop, loop_transfer, spectral_radius
-from ck_analysis.design.margins import Margins, bandwidth_Hz, complementary, margins_control, margins_grid
+from ck_analysis.design.margins import Margins, bandwidth_Hz, complementary, margins_control, margins_grid, peak_dB
 from ck_analysis.design.stiffness_modes import PAPER_FIRST_MODE_HZ, paper_mode_comparison, stiffness_report
-from ck_analysis.design.tuning import TuningTargets, check_targets, tune
+from ck_analysis.design.tuning import TuningTargets, check_targets, speed_crossover_fraction_of, tune
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
+TARGETS = TuningTargets()
+BINDING_TOLERANCE = 0.01  # relative distance of a margin from its target that counts as reaching it
 PAPER = {"phase_margin_deg": 62.0, "gain_margin_dB": 12.0, "force_loop_bandwidth_Hz": 50.0,
          "first_mode_Hz": PAPER_FIRST_MODE_HZ, "baseline_phase_margin_deg": 50.0}
 DEFINITIONS = {
@@ -35,6 +37,11 @@ DEFINITIONS = {
     "bandwidth": "first frequency where the closed loop L/(1+L) falls 3 dB below its low-frequency value",
     "force_loop_bandwidth": "of the force feedback loop L/(1+L) broken at the slave mesh-force measurement; "
                             "the command response with the preload feedforward is listed apart",
+    "force_loop_peak_above_target": "largest |T|/|T(0)| of that loop at and above the tuner's force bandwidth "
+                                    "target, and where: the tuner holds it at -3 dB, so a peak at a mode above "
+                                    "the -3 dB bandwidth shows the mode lifting |T| back to the -3 dB level",
+    "speed_crossover_fraction": "speed PI gain over the rigid inertia M_tot (r/i)^2 (its crossover on the rigid "
+                                "drive, rad/s) over 2π times the first mode",
     "rejection_ratio": "compliance |e/F| of a carriage force without the DOB compensation over the compliance "
                        "with it, at one frequency",
 }
@@ -73,26 +80,47 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
     return out
 
 
+def _fraction_note(result: Mapping[str, Any]) -> str:
+    """Which margin set the speed-crossover fraction (the tuner's bound that the gains reach)."""
+    loops = result["loops"]
+    reached = []
+    if math.isclose(result["gain_margin_dB"], TARGETS.position_gain_margin_dB, rel_tol=BINDING_TOLERANCE):
+        reached.append(f"position loop GM {TARGETS.position_gain_margin_dB:g} dB")
+    if math.isclose(loops["speed"]["phase_margin_deg"], TARGETS.speed_phase_margin_deg, rel_tol=BINDING_TOLERANCE):
+        reached.append(f"speed loop PM {TARGETS.speed_phase_margin_deg:g}°")
+    bound = " and ".join(reached) if reached else "neither margin target (a fixed fraction)"
+    return (f"speed crossover {result['speed_crossover_fraction']:.3f} x first mode, set by {bound} "
+            f"(speed loop PM {loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB); "
+            f"-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz")
+
+
+def _force_note(result: Mapping[str, Any]) -> str:
+    force = result["loops"]["force"]
+    bandwidth, target = result["force_loop_bandwidth_Hz"], TARGETS.force_bandwidth_Hz
+    f1 = result["first_mode_Hz"]
+    margins = f"force loop PM {force['phase_margin_deg']:.0f}°, GM {force['gain_margin_dB']:.1f} dB"
+    if bandwidth >= (1.0 - BINDING_TOLERANCE) * target:
+        return f"the tuner's target, {f1 / bandwidth:.2f}x below our first mode ({margins})"
+    return (f"the tuner holds |T| at or below -3 dB from its {target:g} Hz target up; the {f1:.1f} Hz "
+            f"anti-phase mode lifts |T| to {result['force_loop_peak_above_target_dB']:.1f} dB at "
+            f"{result['force_loop_peak_above_target_Hz']:.0f} Hz, so |T| falls through -3 dB before the target "
+            f"(the paper's ratio, 50 Hz under 120 Hz, puts {f1 * 50.0 / PAPER_FIRST_MODE_HZ:.0f} Hz under our "
+            f"first mode; {margins})")
+
+
 def _paper_rows(result: Mapping[str, Any], p: Params) -> list[dict[str, Any]]:
     loops = result["loops"]
-    f1 = result["first_mode_Hz"]
     base = loops["baseline"]
     return [
         {"quantity": "position loop phase margin", "unit": "deg", "ours": result["phase_margin_deg"],
          "paper": PAPER["phase_margin_deg"],
          "note": "the tuner's target: Kp is solved for it on this plant"},
         {"quantity": "position loop gain margin", "unit": "dB", "ours": result["gain_margin_dB"],
-         "paper": PAPER["gain_margin_dB"],
-         "note": f"follows from 62° on this plant (-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz); "
-                 "the paper's plant is not published, so its 12 dB cannot be reproduced exactly"},
+         "paper": PAPER["gain_margin_dB"], "note": _fraction_note(result)},
         {"quantity": "force loop closed-loop bandwidth", "unit": "Hz", "ours": result["force_loop_bandwidth_Hz"],
-         "paper": PAPER["force_loop_bandwidth_Hz"],
-         "note": f"the tuner's target; it sits {f1 / result['force_loop_bandwidth_Hz']:.2f}x below our first mode "
-                 f"(paper: {PAPER_FIRST_MODE_HZ / 50.0:.1f}x) and is held by the speed coupling's damping "
-                 f"(force loop PM {loops['force']['phase_margin_deg']:.0f}°, "
-                 f"GM {loops['force']['gain_margin_dB']:.1f} dB)"},
-        {"quantity": "first structural resonance", "unit": "Hz", "ours": f1, "paper": PAPER["first_mode_Hz"],
-         "note": paper_mode_comparison(p)},
+         "paper": PAPER["force_loop_bandwidth_Hz"], "note": _force_note(result)},
+        {"quantity": "first structural resonance", "unit": "Hz", "ours": result["first_mode_Hz"],
+         "paper": PAPER["first_mode_Hz"], "note": paper_mode_comparison(p)},
         {"quantity": "baseline PID phase margin", "unit": "deg", "ours": base["phase_margin_deg"],
          "paper": PAPER["baseline_phase_margin_deg"],
          "note": f"reached at a {base['crossover_Hz']:.1f} Hz crossover: the single drive's resonance at "
@@ -101,10 +129,11 @@ def _paper_rows(result: Mapping[str, Any], p: Params) -> list[dict[str, Any]]:
 
 
 def _tuning(p: Params) -> dict[str, Any]:
-    gains = tune(p)
+    gains = tune(p, TARGETS)
     return {
-        "targets": dataclasses.asdict(TuningTargets()),
+        "targets": dataclasses.asdict(TARGETS),
         "gains": gains,
+        "speed_crossover_fraction": speed_crossover_fraction_of({**p, **gains}),
         "gains_rounded": {k: round_sig(v) for k, v in gains.items()},
         "parameter_file_matches": {k: math.isclose(float(p[k]), round_sig(v), rel_tol=1e-9) for k, v in gains.items()},
     }
@@ -113,7 +142,7 @@ def _tuning(p: Params) -> dict[str, Any]:
 def run_design(params: Params, json_path: str | Path | None = None, plots_dir: str | Path | None = None,
                tune_gains: bool = True, identification: bool = True) -> dict[str, Any]:
     """Design check of ``params``; optional JSON file and PNG plots. ``tune_gains`` adds the tuner's
-    gains (about half a minute), ``identification`` the nonlinear-plant cross-check (about 2 s)."""
+    gains (about 20 s), ``identification`` the nonlinear-plant cross-check (about 2 s)."""
     p = dict(params)
     stiff = stiffness_report(p)
     strength = strength_check(p)
@@ -121,11 +150,15 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
     loops = _loops(p)
     position = loops["position"]
     force_command = closed_loop(p, ["F_ref"], ["F_s"])
+    force_peak_dB, force_peak_Hz = peak_dB(complementary(loop_transfer(p, "force")), TARGETS.force_bandwidth_Hz)
     result: dict[str, Any] = {
         "phase_margin_deg": position["phase_margin_deg"],
         "gain_margin_dB": position["gain_margin_dB"],
         "crossover_Hz": position["crossover_Hz"],
         "force_loop_bandwidth_Hz": loops["force"]["bandwidth_Hz"],
+        "force_loop_peak_above_target_dB": force_peak_dB,
+        "force_loop_peak_above_target_Hz": force_peak_Hz,
+        "speed_crossover_fraction": speed_crossover_fraction_of(p),
         "first_mode_Hz": stiff.modes[0].frequency_Hz,
         "modes_Hz": [m.frequency_Hz for m in stiff.modes],
         "static_stiffness_N_per_um": stiff.static_N_per_um,
@@ -221,6 +254,9 @@ def format_design(result: Mapping[str, Any]) -> str:
     for name, m in result["loops"].items():
         lines.append(f"  {name:<9} GM {_f(m['gain_margin_dB'], '6.1f')}  PM {_f(m['phase_margin_deg'], '6.1f')} at "
                      f"{_f(m['crossover_Hz'], '6.1f')} Hz  bandwidth {_f(m['bandwidth_Hz'], '6.1f')}")
+    peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
+    lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
+                 f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
     stab = result["stability"]
     lines.append(f"  closed-loop spectral radius: dual {stab['dual_spectral_radius']:.4f}, baseline "
                  f"{stab['baseline_spectral_radius']:.4f} ({'stable' if stab['stable'] else 'UNSTABLE'})")
@@ -237,7 +273,8 @@ def format_design(result: Mapping[str, Any]) -> str:
                          f"GM {_f(mm['gain_margin_dB'], '.1f')} vs {_f(mo['gain_margin_dB'], '.1f')} dB, "
                          f"max line error {run['max_phase_error_deg']:.1f} deg / {run['max_gain_error_dB']:.2f} dB")
     if "tuning" in result:
-        lines += ["", "Tuner gains (3 significant digits; [differs]: the parameter file holds another value)"]
+        lines += ["", "Tuner gains (3 significant digits; [differs]: the parameter file holds another value), "
+                      f"speed crossover {result['tuning']['speed_crossover_fraction']:.3f} x first mode"]
         for name, value in result["tuning"]["gains_rounded"].items():
             same = result["tuning"]["parameter_file_matches"][name]
             lines.append(f"  {name} = {value:.3g}" + ("" if same else "  [differs]"))

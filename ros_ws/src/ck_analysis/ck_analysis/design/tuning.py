@@ -39,7 +39,7 @@ from scipy.optimize import brentq
 
 from ck_analysis.design.control_laws import baseline_law
 from ck_analysis.design.loops import loop_transfer
-from ck_analysis.design.margins import complementary, margins_grid, peak_dB, phase_margin_deg, response
+from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_grid, peak_dB, phase_margin_deg, response
 from ck_analysis.design.plant_model import sampled_plant
 from ck_analysis.design.stiffness_modes import modes
 from ck_contract.derived import derive
@@ -52,6 +52,7 @@ SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
 FRACTION_SEARCH = (0.15, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
 FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (0.01 dB of gain margin)
 HALF_POWER_DB = 20.0 * math.log10(1.0 / math.sqrt(2.0))  # -3.01 dB
+FORCE_SHORTFALL = 0.05  # relative shortfall of the force bandwidth from its target that check_targets reports
 
 
 @dataclass(frozen=True)
@@ -219,7 +220,8 @@ def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
 
 
 def check_targets(p: Params, t: TuningTargets | None = None) -> list[str]:
-    """Warnings on targets that sit close to the structure: force bandwidth vs the first mode."""
+    """Warnings on targets that sit close to the structure: the force bandwidth target vs the first
+    mode, and a force loop of ``p`` whose -3 dB bandwidth ends below the target."""
     t = t or TuningTargets()
     f1 = modes(p)[0].frequency_Hz
     warnings = []
@@ -228,5 +230,14 @@ def check_targets(p: Params, t: TuningTargets | None = None) -> list[str]:
             f"force-loop bandwidth target {t.force_bandwidth_Hz:g} Hz is above first mode / {t.force_mode_factor:g} "
             f"= {f1 / t.force_mode_factor:.1f} Hz (first mode {f1:.1f} Hz; the paper has 50 Hz under 120 Hz, "
             f"a factor {120.0 / 50.0:.1f}): the speed coupling's damping carries the force loop"
+        )
+    closed = complementary(loop_transfer(p, "force"))
+    bandwidth = bandwidth_Hz(closed)
+    if not bandwidth >= (1.0 - FORCE_SHORTFALL) * t.force_bandwidth_Hz:
+        lift_dB, lift_Hz = peak_dB(closed, t.force_bandwidth_Hz)
+        warnings.append(
+            f"force-loop -3 dB bandwidth {bandwidth:.1f} Hz is below the {t.force_bandwidth_Hz:g} Hz target: "
+            f"above the target |T| peaks at {lift_dB:.1f} dB at {lift_Hz:.0f} Hz (the {f1:.1f} Hz mode), so no "
+            f"force gain reaches the target with |T| at or below -3 dB beyond it"
         )
     return warnings
