@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from ck_analysis.design.disturbance import rejection_table
 from ck_analysis.design.loops import closed_loop, loop_transfer, spectral_radius
-from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_control, margins_grid
+from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_control, margins_grid, peak_dB, response
 from ck_analysis.design.tuning import TuningTargets, check_targets
 from ck_contract.params import load
 
 TARGETS = TuningTargets()
 LOOPS = ("position", "scale", "speed", "force", "dob", "sync")
+GAINS = ("master.position_gain_per_s", "master.speed_gain_Nms_per_rad", "master.speed_integral_time_s",
+         "slave.force_gain", "slave.force_integral_time_s", "slave.speed_sync_gain_Nms_per_rad")
 
 
 @pytest.fixture(scope="module")
@@ -34,9 +37,31 @@ def test_every_loop_is_stable(params) -> None:
 
 
 def test_default_gains_meet_their_targets(loops) -> None:
-    assert margins_grid(loops["position"]).phase_margin_deg == pytest.approx(TARGETS.position_phase_margin_deg, abs=2.0)
-    assert bandwidth_Hz(complementary(loops["force"])) == pytest.approx(TARGETS.force_bandwidth_Hz, rel=0.1)
-    assert margins_grid(loops["baseline"]).phase_margin_deg == pytest.approx(TARGETS.baseline_phase_margin_deg, abs=2.0)
+    position, speed = margins_grid(loops["position"]), margins_grid(loops["speed"])
+    assert position.phase_margin_deg == pytest.approx(TARGETS.position_phase_margin_deg, abs=0.5)
+    # the speed crossover is the largest that keeps both margins: one of them sits on its target
+    assert position.gain_margin_dB > TARGETS.position_gain_margin_dB - 0.1
+    assert speed.phase_margin_deg > TARGETS.speed_phase_margin_deg - 0.5
+    assert min(position.gain_margin_dB - TARGETS.position_gain_margin_dB,
+               speed.phase_margin_deg - TARGETS.speed_phase_margin_deg) < 0.5
+    # the force loop's |T| stays at (rounding: within 0.1 dB of) -3 dB at and above the target ...
+    force = complementary(loops["force"])
+    assert peak_dB(force, TARGETS.force_bandwidth_Hz)[0] == pytest.approx(-3.01, abs=0.1)
+    # ... so its -3 dB bandwidth is at most the target
+    assert bandwidth_Hz(force) <= TARGETS.force_bandwidth_Hz
+    assert margins_grid(loops["baseline"]).phase_margin_deg == pytest.approx(TARGETS.baseline_phase_margin_deg, abs=0.5)
+
+
+@pytest.mark.parametrize("scale", [0.99, 1.01])
+def test_force_bandwidth_is_continuous_in_the_gain(params, loops, scale: float) -> None:
+    """A 1 % change of the force gain (or of every gain) moves the force bandwidth by less than 1 %."""
+    nominal = bandwidth_Hz(complementary(loops["force"]))
+    assert 0.0 < nominal < TARGETS.force_bandwidth_Hz
+    force_only = complementary(loop_transfer({**params, "slave.force_gain": scale * params["slave.force_gain"]},
+                                             "force"))
+    every = complementary(loop_transfer({**params, **{k: scale * float(params[k]) for k in GAINS}}, "force"))
+    for closed in (force_only, every):
+        assert bandwidth_Hz(closed) == pytest.approx(nominal, rel=0.01)
 
 
 def test_every_loop_keeps_gain_margin(loops) -> None:
@@ -54,6 +79,13 @@ def test_margins_agree_two_ways(loops, name: str) -> None:
     assert own.crossover_Hz == pytest.approx(ref.crossover_Hz, rel=1e-3, nan_ok=True)
 
 
+@pytest.mark.parametrize("name", ["position", "force"])
+def test_response_equals_python_control_evaluation(loops, name: str) -> None:
+    f = np.geomspace(0.1, 450.0, 40)
+    z = np.exp(2j * np.pi * f * loops[name].dt)
+    assert response(loops[name], f) == pytest.approx(np.asarray(loops[name](z)).reshape(-1), rel=1e-9)
+
+
 def test_bandwidth_of_the_loop_equals_the_closed_loop_reference_response(params, loops) -> None:
     # e = x_ref - x: the position loop's L / (1 + L) is the response x / x_ref
     direct = closed_loop(params, ["x_ref"], ["x"])
@@ -69,5 +101,6 @@ def test_dob_rejects_low_frequency_cutting_force(params) -> None:
 
 
 def test_force_bandwidth_target_is_flagged_against_the_first_mode(params) -> None:
-    (warning,) = check_targets(params)
-    assert "first mode / 2" in warning
+    near_mode, shortfall = check_targets(params)
+    assert "first mode / 2" in near_mode
+    assert "below the 50 Hz target" in shortfall

@@ -11,7 +11,7 @@ from ck_contract.params import load
 
 REQUIRED = ("phase_margin_deg", "gain_margin_dB", "crossover_Hz", "force_loop_bandwidth_Hz", "first_mode_Hz",
             "modes_Hz", "static_stiffness_N_per_um", "contact_ratio", "sigma_F_MPa", "sigma_H_MPa",
-            "safety_factor_F", "safety_factor_H")
+            "safety_factor_F", "safety_factor_H", "force_loop_peak_above_target_dB", "speed_crossover_fraction")
 
 
 @pytest.fixture(scope="module")

@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from ck_analysis.design import tuning
-from ck_analysis.design.report import round_sig
+from ck_analysis.design.loops import loop_transfer
+from ck_analysis.design.margins import response
+from ck_analysis.design.report import TUNED_DIGITS
 from ck_analysis.design.stiffness_modes import modes
 from ck_contract.derived import derive
 from ck_contract.params import load
 
 TARGETS = tuning.TuningTargets()
+ROUNDING = 0.5 * 10.0 ** (1 - TUNED_DIGITS)  # largest relative change of rounding to the file's digits
 
 
 @pytest.fixture(scope="module")
@@ -21,11 +25,12 @@ def params():
 
 
 def test_speed_gains_follow_the_first_mode(params) -> None:
-    g = tuning.speed_gains(params, TARGETS)
-    w = 0.25 * 2 * math.pi * modes(params)[0].frequency_Hz
+    g = tuning.speed_gains(params, 0.3, TARGETS)
+    w = 0.3 * 2 * math.pi * modes(params)[0].frequency_Hz
     inertia = derive(params).total_mass_kg * (0.08 / 50.0) ** 2
     assert g["master.speed_gain_Nms_per_rad"] == pytest.approx(w * inertia)
     assert g["master.speed_integral_time_s"] == pytest.approx(4.0 / w)
+    assert tuning.speed_crossover_fraction_of({**params, **g}) == pytest.approx(0.3)
 
 
 def test_sync_gain_damps_the_slave_branch_mode(params) -> None:
@@ -35,7 +40,27 @@ def test_sync_gain_damps_the_slave_branch_mode(params) -> None:
     assert ks * (50.0 / 0.08) ** 2 == pytest.approx(0.65 * critical_Ns_per_m)
 
 
-@pytest.mark.parametrize("step", [tuning.speed_gains, tuning.sync_gain, tuning.force_gains, tuning.position_gain])
+@pytest.mark.parametrize(("loop", "gain"), [("force", "slave.force_gain"), ("position", "master.position_gain_per_s")])
+def test_searched_loops_are_linear_in_their_gain(params, loop: str, gain: str) -> None:
+    """The tuner scales a loop built at unit gain: L(K) = K L(1)."""
+    f = np.geomspace(1.0, 400.0, 50)
+    unit = response(loop_transfer({**params, gain: 1.0}, loop), f)
+    assert response(loop_transfer(params, loop), f) == pytest.approx(float(params[gain]) * unit, rel=1e-9)
+
+
+def _file_speed_gains(p, t):
+    return tuning.speed_gains(p, tuning.speed_crossover_fraction_of(p), t)
+
+
+@pytest.mark.parametrize("step", [_file_speed_gains, tuning.sync_gain, tuning.force_gains, tuning.position_gain])
 def test_parameter_file_holds_the_tuner_output(params, step) -> None:
     for name, value in step(params, TARGETS).items():
-        assert float(params[name]) == pytest.approx(round_sig(value), rel=2e-3), name
+        assert float(params[name]) == pytest.approx(value, rel=ROUNDING), name
+
+
+def test_the_file_speed_crossover_is_the_largest_that_keeps_both_margins(params) -> None:
+    """The margin excess changes sign at the file's fraction: ≥ 0 just below it, < 0 just above."""
+    fraction = tuning.speed_crossover_fraction_of(params)
+    excess = {f: tuning.margin_excess({**params, **tuning.cascade_gains(params, f, TARGETS)}, TARGETS)
+              for f in (0.97 * fraction, 1.03 * fraction)}
+    assert excess[0.97 * fraction] > 0.0 > excess[1.03 * fraction]

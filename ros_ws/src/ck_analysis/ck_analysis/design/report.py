@@ -23,7 +23,14 @@ from ck_analysis.design.identify import cross_check
 from ck_analysis.design.loops import LOOP_BREAKS, closed_loop, loop_transfer, spectral_radius
 from ck_analysis.design.margins import Margins, bandwidth_Hz, complementary, margins_control, margins_grid, peak_dB
 from ck_analysis.design.stiffness_modes import PAPER_FIRST_MODE_HZ, paper_mode_comparison, stiffness_report
-from ck_analysis.design.tuning import TuningTargets, check_targets, speed_crossover_fraction_of, tune
+from ck_analysis.design.tuning import (
+    BOUND_TOLERANCE_DB,
+    HALF_POWER_DB,
+    TuningTargets,
+    check_targets,
+    speed_crossover_fraction_of,
+    tune,
+)
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
@@ -81,30 +88,34 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
 
 
 def _fraction_note(result: Mapping[str, Any]) -> str:
-    """Which margin set the speed-crossover fraction (the tuner's bound that the gains reach)."""
+    """Which margin set the speed-crossover fraction (the tuner's bounds the gains reach)."""
     loops = result["loops"]
+    gm, pm = TARGETS.position_gain_margin_dB, TARGETS.speed_phase_margin_deg
     reached = []
-    if math.isclose(result["gain_margin_dB"], TARGETS.position_gain_margin_dB, rel_tol=BINDING_TOLERANCE):
-        reached.append(f"position loop GM {TARGETS.position_gain_margin_dB:g} dB")
-    if math.isclose(loops["speed"]["phase_margin_deg"], TARGETS.speed_phase_margin_deg, rel_tol=BINDING_TOLERANCE):
-        reached.append(f"speed loop PM {TARGETS.speed_phase_margin_deg:g}°")
-    bound = " and ".join(reached) if reached else "neither margin target (a fixed fraction)"
-    return (f"speed crossover {result['speed_crossover_fraction']:.3f} x first mode, set by {bound} "
-            f"(speed loop PM {loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB); "
+    if math.isclose(result["gain_margin_dB"], gm, rel_tol=BINDING_TOLERANCE):
+        reached.append(f"this {gm:g} dB")
+    if math.isclose(loops["speed"]["phase_margin_deg"], pm, rel_tol=BINDING_TOLERANCE):
+        reached.append(f"the speed loop's {pm:g}° phase margin")
+    bound = " and ".join(reached) if reached else "neither (a fixed fraction)"
+    return (f"a bound of the tuner: the speed crossover ({result['speed_crossover_fraction']:.3f} x first mode) is the "
+            f"largest that keeps GM ≥ {gm:g} dB and the speed loop's PM ≥ {pm:g}°; set by {bound} (speed loop PM "
+            f"{loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB); "
             f"-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz")
 
 
 def _force_note(result: Mapping[str, Any]) -> str:
     force = result["loops"]["force"]
     bandwidth, target = result["force_loop_bandwidth_Hz"], TARGETS.force_bandwidth_Hz
+    peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     f1 = result["first_mode_Hz"]
     margins = f"force loop PM {force['phase_margin_deg']:.0f}°, GM {force['gain_margin_dB']:.1f} dB"
     if bandwidth >= (1.0 - BINDING_TOLERANCE) * target:
         return f"the tuner's target, {f1 / bandwidth:.2f}x below our first mode ({margins})"
+    if peak < HALF_POWER_DB - BOUND_TOLERANCE_DB:
+        return f"below the tuner's force gain: |T| above the {target:g} Hz target peaks at {peak:.1f} dB ({margins})"
     return (f"the tuner holds |T| at or below -3 dB from its {target:g} Hz target up; the {f1:.1f} Hz "
-            f"anti-phase mode lifts |T| to {result['force_loop_peak_above_target_dB']:.1f} dB at "
-            f"{result['force_loop_peak_above_target_Hz']:.0f} Hz, so |T| falls through -3 dB before the target "
-            f"(the paper's ratio, 50 Hz under 120 Hz, puts {f1 * 50.0 / PAPER_FIRST_MODE_HZ:.0f} Hz under our "
+            f"anti-phase mode lifts |T| to {peak:.1f} dB at {peak_Hz:.0f} Hz, so |T| falls through -3 dB before the "
+            f"target (the paper's ratio, 50 Hz under 120 Hz, puts {f1 * 50.0 / PAPER_FIRST_MODE_HZ:.0f} Hz under our "
             f"first mode; {margins})")
 
 

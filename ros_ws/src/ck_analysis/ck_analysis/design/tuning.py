@@ -50,9 +50,10 @@ MAX_PASSES = 4
 PASS_TOLERANCE = 1e-3  # relative change of every gain that ends the passes
 SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
 FRACTION_SEARCH = (0.15, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
-FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (0.01 dB of gain margin)
+FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (about 0.1° / 0.01 dB of the margins)
 HALF_POWER_DB = 20.0 * math.log10(1.0 / math.sqrt(2.0))  # -3.01 dB
 FORCE_SHORTFALL = 0.05  # relative shortfall of the force bandwidth from its target that check_targets reports
+BOUND_TOLERANCE_DB = 0.1  # a force-loop peak this close to -3 dB is on the tuner's bound (gains rounded)
 
 
 @dataclass(frozen=True)
@@ -235,9 +236,11 @@ def check_targets(p: Params, t: TuningTargets | None = None) -> list[str]:
     bandwidth = bandwidth_Hz(closed)
     if not bandwidth >= (1.0 - FORCE_SHORTFALL) * t.force_bandwidth_Hz:
         lift_dB, lift_Hz = peak_dB(closed, t.force_bandwidth_Hz)
-        warnings.append(
-            f"force-loop -3 dB bandwidth {bandwidth:.1f} Hz is below the {t.force_bandwidth_Hz:g} Hz target: "
-            f"above the target |T| peaks at {lift_dB:.1f} dB at {lift_Hz:.0f} Hz (the {f1:.1f} Hz mode), so no "
-            f"force gain reaches the target with |T| at or below -3 dB beyond it"
-        )
+        if lift_dB > HALF_POWER_DB - BOUND_TOLERANCE_DB:
+            reason = (f"above the target |T| rises to {lift_dB:.1f} dB at {lift_Hz:.0f} Hz (first mode {f1:.1f} Hz), "
+                      "so no force gain reaches the target with |T| at or below -3 dB beyond it")
+        else:
+            reason = f"the force gain is below the tuner's (|T| above the target peaks at {lift_dB:.1f} dB)"
+        warnings.append(f"force-loop -3 dB bandwidth {bandwidth:.1f} Hz is below the "
+                        f"{t.force_bandwidth_Hz:g} Hz target: {reason}")
     return warnings

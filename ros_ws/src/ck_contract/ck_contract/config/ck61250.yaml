@@ -58,14 +58,14 @@
     scale:
       resolution_m: 1.0e-7        # linear scale 0.1 um resolution (Heidenhain LB class)
     master:
-      position_gain_per_s: 66.5   # Kp position loop (ckdrive design tuner: 62 deg phase margin)
+      position_gain_per_s: 70.3   # Kp position loop (ckdrive design tuner: 62 deg phase margin)
       velocity_ff: 0.95           # Kvff (paper)
       accel_ff: 0.0               # torque feedforward from reference acceleration, off as in the paper
-      speed_gain_Nms_per_rad: 5.51  # speed PI gain (ckdrive design tuner: crossover 0.25 x first mode)
-      speed_integral_time_s: 0.0278  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
+      speed_gain_Nms_per_rad: 6.29  # speed PI gain (ckdrive design tuner: crossover 0.285 x first mode, the largest with speed-loop PM >= 45 deg and position-loop GM >= 12 dB)
+      speed_integral_time_s: 0.0244  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
       dob_compensation: true      # add the DOB estimate as torque feedforward
     slave:
-      force_gain: 0.381           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: 50 Hz bandwidth)
+      force_gain: 0.283           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: largest keeping the closed force loop <= -3 dB from 50 Hz up; the 92 Hz mode's peak binds, -3 dB bandwidth 34 Hz)
       force_integral_time_s: 0.000955  # force-loop integral time (ckdrive design tuner: 0.3 / (2 pi 50 Hz))
       speed_sync_gain_Nms_per_rad: 4.76  # speed coupling to the master motor (ckdrive design tuner: damping 0.65 of the slave branch mode)
       preload_mode: adaptive      # fixed (FANUC/Heidenhain) or adaptive: max(min_N, ratio * |DOB estimate|)
