@@ -184,8 +184,9 @@ SHARE_WHY = {
                "cannot be switched off), so it also holds what the loop makes of friction and the cut.",
     "geometric": "The position loop closes on the linear scale, so the rack pitch error only disturbs the force "
                  "path and the loop rejects it; a loop closed on the motor encoder would carry it one to one.",
-    "elastic": "Measured as the change when the structure is made rigid; the budget's unseen part is the "
-               "tool-side deflection the scale misses (0 when the scale reading contains it).",
+    "elastic": "Measured as the change when the structure is made rigid. The scale does not see the tool-side "
+               "deflection −F_cut / k_structure, so it enters the positioning error one to one while the cut "
+               "lasts; Δmax misses it when the largest error falls outside the cut.",
     "vibration": "The time-varying mesh stiffness against its mean; its ripple is at the mesh frequency "
                  "(7.96 Hz at the 12 m/min rapid, less at a feed), inside the position loop's band.",
 }
@@ -221,7 +222,7 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "Mean error over the last 10 % of the step window; the paper says only 'in the µm range'.",
                 paper_text="µm range"),
             Row("max tracking error, sine", "µm", 15.0, r("sine_dual", "tracking", "max_abs_error_um"),
-                f"max |x_tool − x_ref| over the whole 5 mm, 2 Hz sine; the paper's trajectory is not given. {band}",
+                f"max |x_tool − x_ref| over the whole 2 mm, 1 Hz sine; the paper's trajectory is not given. {band}",
                 paper_text="≤ 15", bound=True),
             Row("RMS error, sine", "µm", None, r("sine_dual", "tracking", "rms_error_um"),
                 "Mean not removed; the paper's number is lost with its table."),
@@ -229,8 +230,9 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to a "
                 "0.1 mm step, on the tool position."),
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
-                "Into ±2 % of the step for good; the paper states no band, and 5 ms for a 10 t carriage asks "
-                "for a bandwidth above its own 50 Hz force loop."),
+                "Into ±2 % of the step (2 µm) for good; at standstill the DOB compensation against the Stribeck "
+                "guide friction keeps a stick-slip limit cycle of a few µm, wider than that band, so it is left "
+                "out (tests/unit/closed_loop); the paper states no band."),
             Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
                 "Until the tool stays within the 10 µm CNC in-position window of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),
@@ -250,7 +252,8 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
             Row("error std before", "µm", 2.8, r("reversal_disturbance_dual", "disturbance", "std_error_before_um"),
                 "Over the 2 s before the force; the simulation has no sensor noise, only what the drive makes."),
             Row("recovery time", "s", 0.15, r("reversal_disturbance_dual", "disturbance", "recovery_time_s"),
-                "Until e stays within the before-band ± max(3σ, 1 µm); the paper does not define its band."),
+                "Until e stays within the before-band ± max(3σ, 1 µm); while the force lasts the tool-side "
+                "deflection the scale does not see shifts e by F_cut / k_structure; the paper defines no band."),
             Row("disturbance rejection ratio", "", 1.2, r("reversal_disturbance_dual", "disturbance",
                 "rejection_ratio"), "Project definition (the paper gives none): static deflection of the bare "
                 "mechanics over the error deviation; not comparable one to one."),
@@ -272,11 +275,14 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
         ], ("reversal_disturbance_dual_position", "reversal_disturbance_dual_forces")),
         ("Table 6: accuracy prediction (accuracy_10s; iso230_2)", "docs/metrics.md § tracking, § iso230_2", [
             Row("max positioning error, 10 s cycle", "µm", 17.0, r("accuracy_10s_dual", "tracking",
-                "max_abs_error_um"), "Includes the thermal growth, which the scale carries one to one (Table 1)."),
+                "max_abs_error_um"), "Includes the thermal growth, which the scale carries one to one, and the "
+                "tool-side elastic deflection, which the scale does not see (Table 1)."),
             Row("RMS positioning error, 10 s cycle", "µm", 6.0, r("accuracy_10s_dual", "tracking", "rms_error_um"),
                 "Mean not removed, so a thermal offset counts in full; the paper's limit is 8 µm."),
             Row("ISO 230-2 accuracy A", "µm", 16.0, r("iso230_2_dual", "iso230_2", "accuracy_A_um"),
-                "The ISO 230-2 linear cycle over 2 m, 5 runs each way, without thermal rise or cut."),
+                "The ISO 230-2 linear cycle over 2 m, 5 runs each way, without thermal rise or cut; each "
+                "deviation is the mean tool position over the last 0.5 s of a 1 s dwell, which averages out "
+                "the standstill limit cycle."),
             Row("ISO 230-2 repeatability R", "µm", 4.0, r("iso230_2_dual", "iso230_2", "repeatability_R_um"),
                 "Bidirectional R; runs that repeat exactly have s → 0 and R → |B|, the reversal value."),
             Row("ISO 230-2 unidirectional repeatability R↑", "µm", None, r("iso230_2_dual", "iso230_2",
@@ -293,9 +299,12 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
 
 TABLE7 = (
     Comparison("max positioning error, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "tracking", "max_abs_error_um",
-               "Both drives carry the same thermal growth (the scale grows with the bed), which adds to both."),
+               "Both drives carry the same thermal growth (the scale grows with the bed) and the same tool-side "
+               "elastic deflection, which add to both."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
-               "Into ±2 % of a 0.1 mm step, measured the same way on both drives."),
+               "Into ±2 % (2 µm) of a 0.1 mm step, measured the same way on both drives; a standstill limit "
+               "cycle wider than the band (stick-slip of the dual drive's DOB compensation against the guide "
+               "friction, the single drive's chatter across its backlash) leaves it undefined."),
     Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
                "Until the tool stays within the 10 µm in-position window of the target; the paper's settling "
                "band is not stated, so its numbers stand beside both of ours."),
@@ -344,7 +353,8 @@ def differences(results: Mapping[str, Any]) -> list[str]:
         "a paper number. The disturbance rejection ratio and the clearance elimination ratio are not defined by "
         "the paper, so their rows compare different quantities.",
         "The position loop closes on a linear scale that grows with the bed: thermal growth goes to the tool "
-        "uncorrected, and the rack pitch error is rejected by the loop instead of entering the position.",
+        "uncorrected, the rack pitch error is rejected by the loop instead of entering the position, and the "
+        "tool-side elastic deflection under the cut, which the scale does not see, enters the error one to one.",
         f"The first flexible mode follows from the chosen motors, reducer and mesh ({fmt(first_mode)} Hz for the "
         "dual drive, `ckdrive design`), not the paper's 120 Hz.",
         "The paper's trajectories, cutting-force curve and 10 s cycle are described only in words; the scenarios "
