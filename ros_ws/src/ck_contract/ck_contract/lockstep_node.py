@@ -228,6 +228,8 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
     except NodeFailure as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 1
+        if node is not None:
+            node.flush()  # what was published before the failure still reaches the recorder
     except CkDriveError as exc:
         print(f"error: node {node.role if node else '?'!r}: {exc}", file=sys.stderr, flush=True)
         code = 1

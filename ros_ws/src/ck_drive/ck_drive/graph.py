@@ -114,7 +114,19 @@ class GraphRun:
 
     def spin(self, executor: EventsExecutor, recorder: RecorderNode, nodes: list[LockstepNode],
              check: Callable[[], None]) -> int:
-        """Spin until the recorder holds every step; returns the number of complete steps."""
+        """Spin until the recorder holds every step; returns the number of complete steps.
+
+        On a failure the recorder first takes in what is still in flight (:func:`drain`), so
+        the bag holds every step completed before it.
+        """
+        try:
+            return self._spin(executor, recorder, nodes, check)
+        except (CkDriveError, KeyboardInterrupt):
+            drain(executor, recorder)
+            raise
+
+    def _spin(self, executor: EventsExecutor, recorder: RecorderNode, nodes: list[LockstepNode],
+              check: Callable[[], None]) -> int:
         last_check = 0.0
         last_count = -1
         last_progress = time.monotonic()
@@ -138,6 +150,18 @@ class GraphRun:
         return recorder.steps_complete()
 
 
+def drain(executor: EventsExecutor, recorder: RecorderNode, quiet_s: float = 0.3, limit_s: float = 2.0) -> None:
+    """Spin the recorder until no message arrived for ``quiet_s`` (at most ``limit_s``)."""
+    deadline = time.monotonic() + limit_s
+    last = sum(recorder.counts.values())
+    last_change = time.monotonic()
+    while time.monotonic() < deadline and time.monotonic() - last_change < quiet_s:
+        executor.spin_once(timeout_sec=0.02)
+        total = sum(recorder.counts.values())
+        if total != last:
+            last, last_change = total, time.monotonic()
+
+
 @interrupts_raise()
 def run_composed(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """All nodes in this process on one EventsExecutor; returns the steps completed."""
@@ -158,8 +182,6 @@ def run_composed(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 executor.add_node(n)
             try:
                 return run.spin(executor, recorder, nodes, lambda: None)
-            except NodeFailure:
-                raise
             finally:
                 executor.shutdown()
                 for n in [recorder, *nodes]:

@@ -86,7 +86,7 @@
       following_error_limit_m: 0.005  # drive trips when |x_ref - x_scale| exceeds it
       state_limit_m: 10.0         # any |position| beyond it is divergence
     lockstep:
-      timeout_s: 5.0              # a node waiting longer than this for a step's input aborts the run
+      timeout_s: 10.0             # a node waiting longer than this for a step's input aborts the run (room for a loaded 2-core machine)
     run:
       scenario: reversal_disturbance  # which scenario the nodes play (ckdrive scenarios lists them)
       scenario_file: ""           # optional JSON scenario file overriding the built-in one ("" = none)
