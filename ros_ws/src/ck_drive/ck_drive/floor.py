@@ -117,28 +117,11 @@ def run_direct_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> in
 def run_composed_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """The five floor nodes and the recorder in this process on one EventsExecutor, as
     :func:`ck_drive.graph.run_composed` runs the model nodes; returns the steps completed."""
-    from rclpy.experimental import EventsExecutor
+    from ck_drive.graph import run_composed
 
-    from ck_drive.graph import NAMESPACE, GraphRun, ros_context
-    from ck_drive.recorder_node import RecorderNode
-
-    run = GraphRun(spec, writer, progress)
-    try:
-        with ros_context(run.lease, run.params_path) as context:
-            kw = {"context": context, "namespace": NAMESPACE}
-            recorder = RecorderNode(writer, **kw)
-            nodes = [floor_node(role, **kw) for role in wiring.MODEL_NODES]
-            executor = EventsExecutor(context=context)
-            for node in [recorder, *nodes]:
-                executor.add_node(node)
-            try:
-                return run.spin(executor, recorder, nodes, lambda: None)
-            finally:
-                executor.shutdown()
-                for node in [recorder, *nodes]:
-                    node.destroy_node()
-    finally:
-        run.close()
+    return run_composed(
+        spec, writer, progress, lambda **kw: [floor_node(role, **kw) for role in wiring.MODEL_NODES]
+    )
 
 
 def floor_install_base(folder: Path) -> Path:

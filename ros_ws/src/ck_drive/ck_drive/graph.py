@@ -162,21 +162,30 @@ def drain(executor: EventsExecutor, recorder: RecorderNode, quiet_s: float = 0.3
             last, last_change = total, time.monotonic()
 
 
-@interrupts_raise()
-def run_composed(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
-    """All nodes in this process on one EventsExecutor; returns the steps completed."""
+def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
+    """The five model nodes of the graph."""
     from ck_dob_pkg.dob_node import DobNode
     from ck_master_ctrl_pkg.master_node import MasterNode
     from ck_plant_pkg.injector_node import InjectorNode
     from ck_plant_pkg.plant_node import PlantNode
     from ck_slave_force_pkg.slave_node import SlaveNode
 
+    return [cls(**node_kwargs) for cls in (PlantNode, InjectorNode, DobNode, MasterNode, SlaveNode)]
+
+
+@interrupts_raise()
+def run_composed(
+    spec: RunSpec, writer: BagWriter, progress: Progress,
+    make_nodes: Callable[..., list[LockstepNode]] = model_nodes,
+) -> int:
+    """All nodes (``make_nodes``, the model nodes by default) and the recorder in this process on
+    one EventsExecutor; returns the steps completed."""
     run = GraphRun(spec, writer, progress)
     try:
         with ros_context(run.lease, run.params_path) as context:
             kw = {"context": context, "namespace": NAMESPACE}
             recorder = RecorderNode(writer, **kw)
-            nodes: list[LockstepNode] = [cls(**kw) for cls in (PlantNode, InjectorNode, DobNode, MasterNode, SlaveNode)]
+            nodes = make_nodes(**kw)
             executor = EventsExecutor(context=context)
             for n in [recorder, *nodes]:
                 executor.add_node(n)
