@@ -58,10 +58,20 @@ class PlantNode(LockstepNode):
         progress = [] if self.may_compute(k) else [(PROGRESS_TOPIC, t.RECORDER_NODE)]
         return super().waiting_for(k) + progress
 
+    def not_ready(self) -> list[str]:
+        """The nodes (model nodes and recorder) that have not announced they are ready."""
+        expected = [*(n for n in wiring.MODEL_NODES if n != t.PLANT_NODE), t.RECORDER_NODE]
+        return [n for n in expected if n not in self._ready]
+
+    def waiting_at_start(self) -> str:
+        """Before step 0 the plant waits for every other node to announce it is ready."""
+        if self._started:
+            return ""
+        return f"the ready announcement on {self.resolve_topic_name(READY_TOPIC)!r} of: {', '.join(self.not_ready())}"
+
     def on_idle(self) -> None:
         """Start the run (publish step 0) when the start barrier is passed."""
-        expected = set(wiring.MODEL_NODES) - {t.PLANT_NODE} | {t.RECORDER_NODE}
-        if not self._started and self._announced and expected <= self._ready:
+        if not self._started and self._announced and not self.not_ready():
             self._started = True
             self.publish_outputs(0)
 
@@ -85,10 +95,6 @@ class PlantNode(LockstepNode):
         if k + 1 < self.n_steps:
             self.publish_outputs(k + 1)
 
-    def check_timeout(self) -> None:
-        """Before the start the plant waits for the barrier, not for inputs."""
-        if self._started:
-            super().check_timeout()
 
 
 def main(args: list[str] | None = None) -> None:

@@ -7,16 +7,17 @@ import os
 import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
-from rclpy.context import Context
 
-from ck_contract.params import default_params_path
 from ck_drive.domains import DomainLease
 from ck_drive.graph import EXECUTABLES, install_env
+from ck_drive.run_spec import prepare
+from ck_drive.runner import execute
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "graph"))
+from helpers import messages_by_topic, run_by_hand, run_status
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("ck_contract", "ck_plant_pkg", "ck_master_ctrl_pkg", "ck_slave_force_pkg", "ck_dob_pkg", "ck_drive",
@@ -50,40 +51,22 @@ def test_every_package_is_built(install_base: Path) -> None:
         assert path.is_file() and os.access(path, os.X_OK), path
 
 
-def test_installed_nodes_start_and_join_the_graph(install_base: Path) -> None:
+def test_installed_nodes_started_by_hand_run_the_scenario(install_base: Path, tmp_path: Path) -> None:
+    """The six executables of the colcon install, started alone as `ros2 run` starts them (the
+    install's environment, the default parameter file, namespace /ck) in the caller's domain, run
+    the step scenario: each exits 0, the recorder writes the bag its parameter names, and the
+    messages equal a run of the same scenario by the launcher."""
+    reference = prepare("step", executor="direct", bag_path=tmp_path / "direct.mcap")
+    assert execute(reference, show_progress=False).complete
     lease = DomainLease()
-    env = {**os.environ, **lease.env(), **install_env(install_base)}
-    procs = []
     try:
-        for pkg, exe in EXECUTABLES.values():
-            procs.append(subprocess.Popen(
-                [str(install_base / pkg / "lib" / pkg / exe), "--ros-args", "--params-file",
-                 str(default_params_path()), "-r", "__ns:=/ck"],
-                env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-            ))
-        context = Context()
-        rclpy.init(context=context, domain_id=lease.domain_id)
-        try:
-            probe = rclpy.create_node("probe", context=context)
-            expected = {role for role in EXECUTABLES}
-            seen: set[str] = set()
-            deadline = time.monotonic() + 30.0
-            while time.monotonic() < deadline and not expected <= seen:
-                seen = {name for name, ns in probe.get_node_names_and_namespaces() if ns == "/ck"}
-                time.sleep(0.2)
-            assert expected <= seen, f"nodes in the graph: {sorted(seen)}"
-            for p in procs:
-                assert p.poll() is None, p.stdout.read().decode() if p.stdout else ""
-            probe.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=context)
+        env = {**os.environ, **lease.env(), **install_env(install_base)}
+        bag = tmp_path / "by_hand.mcap"
+        results = run_by_hand(lambda pkg, exe: install_base / pkg / "lib" / pkg / exe, env, tmp_path, "step",
+                              order=[1, 4, 2, 0, 5, 3], extra=("-p", f"recorder.bag_path:={bag}"))
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
         lease.release()
+    for name, (code, output) in results.items():
+        assert code == 0, f"{name} exited {code}: {output[-2000:]}"
+    assert run_status(bag)["complete"] == "true"
+    assert messages_by_topic(bag) == messages_by_topic(reference.bag_path)

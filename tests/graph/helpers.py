@@ -7,7 +7,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -110,3 +110,45 @@ def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     for msgs in out.values():
         msgs.sort(key=lambda m: m[0])
     return out
+
+
+BY_HAND = (("ck_drive", "recorder_node"), ("ck_plant_pkg", "plant_node"), ("ck_plant_pkg", "injector_node"),
+           ("ck_dob_pkg", "dob_node"), ("ck_master_ctrl_pkg", "master_node"), ("ck_slave_force_pkg", "slave_node"))
+"""The six executables of a run, as ``ros2 run PACKAGE EXECUTABLE`` names them."""
+
+
+def run_by_hand(executable: Callable[[str, str], Path], env: Mapping[str, str], cwd: Path, scenario: str,
+                order: list[int], extra: tuple[str, ...] = (), timeout_s: float = 120.0) -> dict[str, tuple[int, str]]:
+    """Start the six executables alone, in ``order``, each with the default parameter file,
+    namespace /ck and ``-p run.scenario:=SCENARIO``; wait for all to exit.
+
+    ``executable(package, name)`` is the path to start. Returns name -> (exit code, output);
+    a process still running after ``timeout_s`` is killed and reported with code None.
+    """
+    from ck_contract.params import default_params_path
+
+    procs = {}
+    try:
+        for i in order:
+            package, name = BY_HAND[i]
+            procs[name] = subprocess.Popen(
+                [str(executable(package, name)), "--ros-args", "--params-file", str(default_params_path()),
+                 "-r", "__ns:=/ck", "-p", f"run.scenario:={scenario}", *extra],
+                env=dict(env), cwd=cwd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                text=True,
+            )
+        deadline = time.monotonic() + timeout_s
+        out = {}
+        for name, p in procs.items():
+            try:
+                text, _ = p.communicate(timeout=max(0.1, deadline - time.monotonic()))
+                out[name] = (p.returncode, text)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out[name] = (None, p.communicate()[0])
+        return out
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait()

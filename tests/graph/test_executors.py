@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-from helpers import messages_by_topic
+from helpers import messages_by_topic, run_by_hand, run_status
 
+from ck_contract.params import default_params_path
+from ck_drive.domains import DomainLease
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
 
@@ -34,3 +39,44 @@ def test_executor_matches_direct_bit_for_bit(bags: dict[str, Path], executor: st
         assert len(other[topic]) == n_steps, topic
         for k, (a, b) in enumerate(zip(msgs, other[topic], strict=True)):
             assert a == b, f"{topic}: step {k} differs between direct and {executor}"
+
+
+def test_nodes_started_by_hand_record_the_same_run(bags: dict[str, Path], tmp_path: Path) -> None:
+    """The six executables of .venv/bin, started alone in a shuffled order in the caller's
+    ROS_DOMAIN_ID, run the scenario to its end: each exits 0, the recorder writes its default
+    bag under the working directory, and the messages equal those of the processes executor."""
+    lease = DomainLease()
+    try:
+        env = {**os.environ, **lease.env()}
+        results = run_by_hand(lambda _pkg, exe: Path(sys.executable).parent / exe, env, tmp_path, "step",
+                              order=[3, 0, 5, 2, 4, 1])
+    finally:
+        lease.release()
+    for name, (code, output) in results.items():
+        assert code == 0, f"{name} exited {code}: {output[-2000:]}"
+    bags_made = sorted((tmp_path / "bags").glob("step_*.mcap"))
+    assert len(bags_made) == 1 and not list((tmp_path / "bags").glob("*.part"))
+    assert run_status(bags_made[0])["complete"] == "true"
+    assert messages_by_topic(bags_made[0]) == messages_by_topic(bags["processes"])
+
+
+def test_a_node_alone_says_what_it_waits_for_and_gives_up_at_the_start_timeout() -> None:
+    """The plant started alone logs, at most once a second, which topics lack a reader or a
+    writer, and exits 1 naming them once lockstep.start_timeout_s has passed."""
+    lease = DomainLease()
+    try:
+        env = {**os.environ, **lease.env()}
+        result = subprocess.run(
+            [str(Path(sys.executable).parent / "plant_node"), "--ros-args", "--params-file",
+             str(default_params_path()), "-r", "__ns:=/ck", "-p", "lockstep.start_timeout_s:=3.5"],
+            env=env, capture_output=True, text=True, timeout=60)
+    finally:
+        lease.release()
+    assert result.returncode == 1, result.stdout + result.stderr
+    waits = [line for line in result.stdout.splitlines() + result.stderr.splitlines()
+             if "waiting at the start barrier for" in line]
+    assert 3 <= len(waits) <= 5, waits
+    assert "a writer on '/ck/master/torque_command' (from 'master')" in waits[-1]
+    assert "readers of '/ck/plant/joint_states' (0 of 4: dob, master, slave, recorder)" in waits[-1]
+    error = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and "lockstep.start_timeout_s = 3.5 s" in error[0], result.stderr

@@ -82,6 +82,7 @@ class LockstepNode(Node):
         self.period_ns = period_ns(self.period_s)
         self.n_steps = n_steps(float(self.scenario["duration_s"]), self.period_s)
         self.timeout_s = float(self.params["lockstep.timeout_s"])
+        self.start_timeout_s = float(self.params["lockstep.start_timeout_s"])
         self.step = 0
         self.failure: NodeFailure | None = None
         self._inputs = wiring.INPUTS[role]
@@ -102,19 +103,34 @@ class LockstepNode(Node):
         self._last_housekeeping = 0.0
 
     # -- start barrier -------------------------------------------------------------------
+    def unmatched(self) -> list[str]:
+        """What the start barrier still waits for: outputs short of their readers (the model nodes
+        that read them, and the recorder), inputs without a writer."""
+        missing = []
+        for name, pub in self._pubs.items():
+            readers = (*wiring.subscribers(name), t.RECORDER_NODE)
+            if pub.get_subscription_count() < len(readers):
+                missing.append(f"readers of {pub.topic_name!r} ({pub.get_subscription_count()} of "
+                               f"{len(readers)}: {', '.join(readers)})")
+        missing += [f"a writer on {sub.topic_name!r} (from {wiring.publisher_of(name)!r})"
+                    for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)
+                    if sub.get_publisher_count() < 1]
+        return missing
+
     def matched(self) -> bool:
         """True when every output has all its readers (model nodes + recorder) and every input a writer."""
-        for name, pub in self._pubs.items():
-            if pub.get_subscription_count() < len(wiring.subscribers(name)) + 1:
-                return False
-        return all(sub.get_publisher_count() >= 1 for sub in self._subs)
+        return not self.unmatched()
+
+    def waiting_at_start(self) -> str:
+        """What this node waits for before its first step, once it is matched ('' when it waits for
+        nothing more than step 0's inputs). The plant names the nodes not ready yet."""
+        return ""
 
     def announce_when_matched(self) -> bool:
         """Publish this node's name on the ready topic once it is matched; True once announced."""
         if not self._announced and self.matched():
             self._ready_pub.publish(String(data=self.role))
             self._announced = True
-            self._waiting_since = time.monotonic()
         return self._announced
 
     # -- stepping ------------------------------------------------------------------------
@@ -170,11 +186,32 @@ class LockstepNode(Node):
         """``(topic, publishing node)`` of what step ``k`` still waits for."""
         return [(name, wiring.publisher_of(name)) for name in self._gate.missing(k)]
 
+    def log_waiting(self) -> None:
+        """Before the first step, log (at most once a second) exactly what this node waits for."""
+        if self.step > 0:
+            return
+        if not self._announced:
+            what = "; ".join(self.unmatched())
+            self.get_logger().info(f"waiting at the start barrier for {what}", throttle_duration_sec=1.0)
+        else:
+            what = self.waiting_at_start() or "step 0 of " + ", ".join(
+                f"{self.resolve_topic_name(name)!r} (from {node!r})" for name, node in self.waiting_for(0))
+            self.get_logger().info(f"waiting for {what}", throttle_duration_sec=1.0)
+
     def check_timeout(self) -> None:
-        """Raise :class:`NodeFailure` (a lockstep timeout) when the current step waited too long."""
-        if self.done or not self._announced:
+        """Raise :class:`NodeFailure` when the start barrier or the current step waited too long:
+        ``lockstep.start_timeout_s`` before the first step, ``lockstep.timeout_s`` after it."""
+        if self.done:
             return
         waited_s = time.monotonic() - self._waiting_since
+        if self.step == 0 and waited_s > self.start_timeout_s:
+            what = "; ".join(self.unmatched()) if not self._announced else (
+                self.waiting_at_start() or "step 0 of its inputs")
+            self.failure = NodeFailure(self.role, f"still waiting after lockstep.start_timeout_s = "
+                                                  f"{self.start_timeout_s:g} s for {what}")
+            raise self.failure
+        if not self._announced or self.step == 0:
+            return
         if waited_s > self.timeout_s:
             quiet = ", ".join(f"{name!r} (from {node!r})" for name, node in self.waiting_for(self.step))
             self.failure = NodeFailure(
@@ -204,6 +241,7 @@ class LockstepNode(Node):
         self._last_housekeeping = now
         self.announce_when_matched()
         self.on_idle()
+        self.log_waiting()
         self.check_timeout()
         self.check_intruders()
 

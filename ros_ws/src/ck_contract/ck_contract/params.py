@@ -125,6 +125,7 @@ SCHEMA: dict[str, Spec] = {
     "protection.following_error_limit_m": _pos(1.0),
     "protection.state_limit_m": _pos(1e4),
     "lockstep.timeout_s": Spec(float, 0.1, 600.0),
+    "lockstep.start_timeout_s": Spec(float, 1.0, 86400.0),
     "run.scenario": Spec(str, choices=SCENARIO_NAMES),
     "run.scenario_file": Spec(str),
 }

@@ -92,13 +92,6 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
         rclpy.try_shutdown(context=context)
 
 
-def quiet_topics(recorder: RecorderNode) -> str:
-    """Topics with the fewest recorded messages (those that went quiet first)."""
-    low = min(recorder.counts.values())
-    names = [name for name, c in recorder.counts.items() if c == low]
-    return ", ".join(repr(n) for n in names) + f" after {low} messages"
-
-
 class GraphRun:
     """State shared by both ROS executors: lease, parameter file, recorder, progress."""
 
@@ -154,7 +147,7 @@ class GraphRun:
                 last_count, last_progress = done, now
             elif now - last_progress > (self.timeout_s + 2.0 if done else START_TIMEOUT_S):
                 raise CkDriveError(f"the run stalled: no step completed for {now - last_progress:.1f} s; "
-                                   f"quiet topics: {quiet_topics(recorder)}")
+                                   f"quiet topics: {recorder.quiet_topics()}")
         return recorder.steps_complete()
 
 
@@ -334,7 +327,7 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 detail = f"; it reported: {own}" if own else ""
                 state = "has not exited yet" if code is None else describe_exit(code)
                 raise NodeFailure(role, f"process {child.pid} {state}{detail}; "
-                                        f"its topics {outputs} went quiet (recorded: {quiet_topics(recorder)})")
+                                        f"its topics {outputs} went quiet (recorded: {recorder.quiet_topics()})")
 
         def record() -> int:
             # The recorder's own thread, and the DDS threads its context starts, at a lower priority.

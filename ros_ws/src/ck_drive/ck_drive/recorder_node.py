@@ -4,32 +4,57 @@ It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised
 log time from the message stamp (sim time) and counts messages per topic: the run is complete
 when every topic holds one message per step. The spin loop asks :attr:`RecorderNode.done` after
 every event, so completion is kept as a count of the topics still short of the last step.
+
+Hosted by the ``composed`` and ``processes`` executors (which own the bag and close it with
+the reason of any failure), or started alone as the ``recorder_node`` executable (``ros2 run``,
+a launch file): it then writes the bag named by its parameter ``recorder.bag_path`` and closes it
+itself, complete or with the reason it stopped (:func:`main`).
 """
 
 from __future__ import annotations
 
+import datetime as dt
+import time
+from pathlib import Path
 from typing import Any
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from ck_contract import cdr, messages
 from ck_contract import topics as t
+from ck_contract.errors import BagError, CkDriveError
 from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, stamp_ns
 from ck_drive.bag_writer import BagWriter
 
+BAG_PATH_PARAMETER = "recorder.bag_path"
+DEFAULT_BAG_PATH = "bags/"
+"""A folder (ending in '/' or existing): the bag is ``<folder>/<scenario>_<UTC time>.mcap``."""
+WAIT_LOG_PERIOD_S = 1.0
+
 
 class RecorderNode(Node):
-    """Subscribes to every topic of :data:`ck_contract.topics.TOPICS` and writes them to ``writer``."""
+    """Subscribes to every topic of :data:`ck_contract.topics.TOPICS` and writes them to ``writer``.
 
-    def __init__(self, writer: BagWriter, **node_kwargs: Any) -> None:
+    Without a ``writer`` (the node started alone) it opens the bag named by its parameter
+    ``recorder.bag_path`` itself, with the run's parameters and scenario as metadata.
+    """
+
+    def __init__(self, writer: BagWriter | None = None, **node_kwargs: Any) -> None:
         super().__init__(t.RECORDER_NODE, **node_kwargs)
         self.params = declare_contract_parameters(self)
+        bag_path = self.declare_parameter(BAG_PATH_PARAMETER, DEFAULT_BAG_PATH, ParameterDescriptor(
+            description="where the recorder started alone writes its bag: a .mcap path, or a folder (ending in '/') "
+                        "that gets <scenario>_<UTC time>.mcap; hosted by ckdrive, the bag is ckdrive's --bag",
+            read_only=True)).value
         scenario = load_scenario(str(self.params["run.scenario"]), str(self.params["run.scenario_file"]))
         self.period_s = float(self.params["control.period_s"])
         self.n_steps = n_steps(float(scenario["duration_s"]), self.period_s)
+        if writer is None:
+            writer = open_standalone_bag(str(bag_path), self.params, scenario)
         self.writer = writer
         self.counts: dict[str, int] = {}
         self._incomplete = len(t.TOPICS) if self.n_steps > 0 else 0
@@ -75,9 +100,15 @@ class RecorderNode(Node):
             self._reported_steps = steps
             self._progress_pub.publish(cdr.encode_clock(stamp_ns(steps, self.period_s)))
 
+    def unmatched_topics(self) -> list[str]:
+        """The recorded topics that have no publisher yet, each with the node that should publish it."""
+        by_name = {spec.name: spec.publisher for spec in t.TOPICS}
+        return [f"{sub.topic_name!r} (from {by_name[spec.name]!r})"
+                for sub, spec in zip(self._subs, t.TOPICS, strict=True) if sub.get_publisher_count() < 1]
+
     def announce_when_matched(self) -> bool:
         """Announce readiness once every topic has its publisher."""
-        if not self._announced and all(sub.get_publisher_count() >= 1 for sub in self._subs):
+        if not self._announced and not self.unmatched_topics():
             self._ready_pub.publish(String(data=t.RECORDER_NODE))
             self._announced = True
         return self._announced
@@ -90,3 +121,116 @@ class RecorderNode(Node):
     def steps_complete(self) -> int:
         """Number of steps for which every topic has been recorded."""
         return min(self.counts.values()) if self.counts else 0
+
+    def quiet_topics(self) -> str:
+        """Topics with the fewest recorded messages (those that went quiet first)."""
+        low = min(self.counts.values())
+        names = [name for name, c in self.counts.items() if c == low]
+        return ", ".join(repr(n) for n in names) + f" after {low} messages"
+
+
+def standalone_bag_path(bag_path: str, scenario_name: str) -> Path:
+    """The bag a recorder started alone writes: ``bag_path`` itself, or, when it names a folder
+    (ends in '/' or exists as one), ``<folder>/<scenario>_<UTC time>.mcap`` in it (created)."""
+    path = Path(bag_path)
+    if bag_path.endswith("/") or path.is_dir():
+        path.mkdir(parents=True, exist_ok=True)
+        when = dt.datetime.now(dt.UTC).strftime("%Y%m%dT%H%M%S%f")
+        return path / f"{scenario_name}_{when}.mcap"
+    return path
+
+
+def open_standalone_bag(bag_path: str, params: dict[str, Any], scenario: dict[str, Any]) -> BagWriter:
+    """The writer of a recorder started alone, its metadata as ``ckdrive run`` writes it
+    (executor ``standalone``). Raises :class:`BagError` naming a bad ``recorder.bag_path``."""
+    from ck_drive.run_spec import check_bag_path, resolve_measurements, run_metadata
+
+    resolve_measurements(scenario)
+    path = standalone_bag_path(bag_path, str(scenario["name"]))
+    try:
+        check_bag_path(path)
+    except BagError as exc:
+        raise BagError(f"parameter {BAG_PATH_PARAMETER!r}: {exc}") from None
+    return BagWriter(path, metadata=run_metadata(params, scenario, "standalone"))
+
+
+def record(node: RecorderNode, executor: Any) -> None:
+    """Spin ``node`` alone until every step is recorded; raises :class:`CkDriveError` when nothing
+    started within ``lockstep.start_timeout_s`` or the run went quiet for ``lockstep.timeout_s``.
+    While the start barrier is not passed it logs, once a second, the topics that lack a writer."""
+    log = node.get_logger()
+    start_timeout_s = float(node.params["lockstep.start_timeout_s"])
+    timeout_s = float(node.params["lockstep.timeout_s"])
+    started = last_change = time.monotonic()
+    last_log = 0.0
+    last_total = 0
+    while not node.done:
+        executor.spin_once(timeout_sec=0.05)
+        now = time.monotonic()
+        total = sum(node.counts.values())
+        if total != last_total:
+            last_total, last_change = total, now
+        if not node.announce_when_matched():
+            if now - last_log >= WAIT_LOG_PERIOD_S:
+                last_log = now
+                log.info(f"waiting at the start barrier for a writer on: {', '.join(node.unmatched_topics())}")
+            if now - started > start_timeout_s:
+                raise CkDriveError(f"node 'recorder': no writer appeared within lockstep.start_timeout_s = "
+                                   f"{start_timeout_s:g} s on: {', '.join(node.unmatched_topics())}")
+        elif total == 0:
+            if now - last_log >= WAIT_LOG_PERIOD_S:
+                last_log = now
+                log.info("every topic has its writer; waiting for the plant to publish step 0")
+            if now - started > start_timeout_s:
+                raise CkDriveError(f"node 'recorder': the plant published no step 0 within "
+                                   f"lockstep.start_timeout_s = {start_timeout_s:g} s")
+        elif now - last_change > timeout_s:
+            raise CkDriveError(f"node 'recorder': no message for {now - last_change:.1f} s "
+                               f"(lockstep.timeout_s = {timeout_s:g} s); quiet topics: {node.quiet_topics()}")
+
+
+def main(args: list[str] | None = None) -> None:
+    """Entry point of the ``recorder_node`` executable: record one run to ``recorder.bag_path``.
+
+    Exit code 0 when the bag holds every step, 1 (one line on stderr) when the run stopped or the
+    bag cannot be written, 130 when interrupted; the bag is closed with its ``run_status`` in
+    every case it was opened.
+    """
+    import sys
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    from ck_contract import transport
+
+    transport.use_graph_profiles()
+    rclpy.init(args=args)
+    node: RecorderNode | None = None
+    executor = None
+    code, reason = 0, ""
+    start = time.monotonic()
+    try:
+        node = RecorderNode()
+        node.get_logger().info(f"recording {node.n_steps} steps to {str(node.writer.path)!r}")
+        executor = EventsExecutor()
+        executor.add_node(node)
+        record(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code, reason = 130, "interrupted"
+    except CkDriveError as exc:
+        code, reason = 1, str(exc)
+        print(f"error: {reason}", file=sys.stderr, flush=True)
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            status = {"complete": "true" if code == 0 else "false", "reason": reason,
+                      "steps": str(node.steps_complete()), "n_steps": str(node.n_steps),
+                      "wall_s": f"{time.monotonic() - start:.3f}"}
+            path = node.writer.close(status)
+            print(f"bag: {path} ({'complete' if code == 0 else 'incomplete: ' + reason}, "
+                  f"{status['steps']} of {status['n_steps']} steps)", flush=True)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    raise SystemExit(code)

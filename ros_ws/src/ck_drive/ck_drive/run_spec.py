@@ -145,16 +145,22 @@ def prepare(
     path = Path(bag_path) if bag_path is not None else default_bag_path(scenario["name"], drive, executor, bag_root)
     check_bag_path(path)
     spec = RunSpec(p, scenario, executor, path, n_steps(float(scenario["duration_s"]), float(p["control.period_s"])))
-    spec.metadata = {
+    spec.metadata = run_metadata(p, scenario, executor)
+    return spec
+
+
+def run_metadata(params: params_mod.Params, scenario: Scenario, executor: str) -> dict[str, dict[str, str]]:
+    """The ``ckdrive`` and ``scenario`` metadata records of a run: what analysis reads back."""
+    period_s = float(params["control.period_s"])
+    return {
         "ckdrive": {
             "version": __version__,
             "executor": executor,
-            "drive": drive,
+            "drive": str(params["control.drive"]),
             "scenario": str(scenario["name"]),
-            "n_steps": str(spec.n_steps),
-            "period_s": repr(float(p["control.period_s"])),
-            "params_yaml": params_mod.params_to_yaml(p),
+            "n_steps": str(n_steps(float(scenario["duration_s"]), period_s)),
+            "period_s": repr(period_s),
+            "params_yaml": params_mod.params_to_yaml(params),
         },
         "scenario": {"name": str(scenario["name"]), "json": json.dumps(scenario, sort_keys=True)},
     }
-    return spec

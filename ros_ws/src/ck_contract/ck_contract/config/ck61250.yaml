@@ -87,6 +87,7 @@
       state_limit_m: 10.0         # any |position| beyond it is divergence
     lockstep:
       timeout_s: 10.0             # a node waiting longer than this for a step's input aborts the run (room for a loaded 2-core machine)
+      start_timeout_s: 120.0      # longest wait at the start barrier (s): node processes start, import and discover; an outside node is started by hand
     run:
       scenario: reversal_disturbance  # which scenario the nodes play (ckdrive scenarios lists them)
       scenario_file: ""           # optional JSON scenario file overriding the built-in one ("" = none)
