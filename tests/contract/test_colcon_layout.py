@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from ck_drive.domains import DomainLease
-from ck_drive.graph import EXECUTABLES, install_env
+from ck_drive.graph import install_env
+from ck_drive.launch_file import executables
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
 
@@ -46,7 +47,8 @@ def test_every_package_is_built(install_base: Path) -> None:
         marker = install_base / pkg / "share" / "ament_index" / "resource_index" / "packages" / pkg
         assert marker.is_file(), pkg
     assert (install_base / "ck_contract" / "share" / "ck_contract" / "config" / "ck61250.yaml").is_file()
-    for pkg, exe in [*EXECUTABLES.values(), ("ck_drive", "recorder_node"), ("ck_analysis", "ckdrive")]:
+    assert (install_base / "ck_drive" / "share" / "ck_drive" / "launch" / "ckdrive.launch.xml").is_file()
+    for pkg, exe in [*executables().values(), ("ck_analysis", "ckdrive")]:
         path = install_base / pkg / "lib" / pkg / exe
         assert path.is_file() and os.access(path, os.X_OK), path
 

@@ -9,6 +9,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/ck_drive']),
         ('share/ck_drive', ['package.xml']),
+        ('share/ck_drive/launch', ['launch/ckdrive.launch.xml']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

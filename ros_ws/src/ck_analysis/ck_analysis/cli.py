@@ -36,6 +36,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--bag", metavar="PATH", help="bag path (default bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
+    run.add_argument("--external", metavar="NODE", action="append", default=[],
+                     help="processes: do not start NODE (plant, injector, dob, master, slave); wait for an outside "
+                          "node in its place (docs/contract.md); repeatable")
+    run.add_argument("--launch-file", metavar="FILE", help="processes: start the nodes this launch file lists "
+                                                           "(default: ck_drive's ckdrive.launch.xml)")
     _add_param_args(run)
 
     an = sub.add_parser("analyze", help="metrics of a recorded run, from the bag alone")
@@ -71,7 +76,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from ck_drive.runner import execute
 
     spec = prepare(a.scenario, drive=a.drive, executor=a.executor, params_file=a.params,
-                   overrides=parse_set(a.set), scenario_file=a.scenario_file, bag_path=a.bag)
+                   overrides=parse_set(a.set), scenario_file=a.scenario_file, bag_path=a.bag,
+                   external=a.external, launch_file=a.launch_file)
     outcome = execute(spec, show_progress=not a.no_progress)
     result = analyze_bag(str(outcome.bag_path))
     result["real_time_factor"] = outcome.real_time_factor

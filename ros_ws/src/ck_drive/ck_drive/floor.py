@@ -108,9 +108,11 @@ def floor_install_base(folder: Path) -> Path:
     ``<folder>/<package>/lib/<package>/<executable>`` execs ``python -m ck_drive.floor ROLE``
     with this interpreter and the executable's arguments; returns ``folder``.
     """
-    from ck_drive.graph import EXECUTABLES
+    from ck_drive.launch_file import executables
 
-    for role, (package, executable) in EXECUTABLES.items():
+    for role, (package, executable) in executables().items():
+        if role not in wiring.MODEL_NODES:
+            continue
         path = folder / package / "lib" / package / executable
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(f'#!/bin/sh\nexec "{sys.executable}" -m ck_drive.floor {role} "$@"\n', encoding="utf-8")

@@ -25,34 +25,21 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ck_contract import params as params_mod
-from ck_contract import topics as t
 from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
-from ck_contract.lockstep_node import LockstepNode, NodeFailure
+from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
+from ck_drive.launch_file import NAMESPACE, launch_plan
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import RunSpec
 
-NAMESPACE = "/ck"
 CHECK_EVERY_S = 0.05
 STOP_GRACE_S = 3.0
-START_TIMEOUT_S = 60.0
-"""Longest wait for the first complete step (s): node processes import, compile and discover first."""
 RECORDER_NICE = 10
 """Nice levels the recorder's threads run below the launcher in ``processes``: it is off the
 lockstep's critical path, and the plant's window (``RECORDER_WINDOW_STEPS``) bounds its lag."""
-
-# Node executables: (package, executable), as `ros2 run PACKAGE EXECUTABLE` names them.
-EXECUTABLES: dict[str, tuple[str, str]] = {
-    t.PLANT_NODE: ("ck_plant_pkg", "plant_node"),
-    t.INJECTOR_NODE: ("ck_plant_pkg", "injector_node"),
-    t.DOB_NODE: ("ck_dob_pkg", "dob_node"),
-    t.MASTER_NODE: ("ck_master_ctrl_pkg", "master_node"),
-    t.SLAVE_NODE: ("ck_slave_force_pkg", "slave_node"),
-}
-
 
 class RunInterrupted(CkDriveError):
     """The launcher received SIGINT or SIGTERM."""
@@ -104,6 +91,10 @@ class GraphRun:
         self.params_path = Path(self.tmp.name) / "params.yaml"
         self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")
         self.timeout_s = float(spec.params["lockstep.timeout_s"])
+        self.start_timeout_s = float(spec.params["lockstep.start_timeout_s"])
+        self.started = time.monotonic()
+        """The start timeout counts from here, before any node process starts (theirs count from their
+        own start), so the launcher is the first to name what never appeared."""
         self.stop = threading.Event()
 
     def close(self) -> None:
@@ -145,10 +136,28 @@ class GraphRun:
             self.progress.update(done)
             if done != last_count:
                 last_count, last_progress = done, now
-            elif now - last_progress > (self.timeout_s + 2.0 if done else START_TIMEOUT_S):
+            elif not done and now - self.started > self.start_timeout_s:
+                raise CkDriveError(never_started(recorder, self.spec.external, self.start_timeout_s))
+            elif done and now - last_progress > self.timeout_s + 2.0:
                 raise CkDriveError(f"the run stalled: no step completed for {now - last_progress:.1f} s; "
                                    f"quiet topics: {recorder.quiet_topics()}")
         return recorder.steps_complete()
+
+
+def never_started(recorder: RecorderNode, external: tuple[str, ...], start_timeout_s: float) -> str:
+    """Why no step completed within the start timeout: the nodes absent from the graph (an outside
+    node first) and the topics without a writer."""
+    present = {name for name, ns in recorder.get_node_names_and_namespaces() if ns == recorder.get_namespace()}
+    roles = (*external, *(r for r in wiring.MODEL_NODES if r not in external))
+    absent = [role for role in roles if role not in present]
+    outside = [role for role in absent if role in external]
+    head = (f"the outside node {', '.join(repr(r) for r in outside)} never appeared in "
+            f"{recorder.get_namespace()!r}" if outside else "no step completed")
+    missing = recorder.unmatched_topics()
+    detail = f"; topics without a writer: {', '.join(missing)}" if missing else ""
+    others = [role for role in absent if role not in external]
+    detail += f"; nodes not in the graph: {', '.join(others)}" if others else ""
+    return f"{head} within lockstep.start_timeout_s = {start_timeout_s:g} s{detail}"
 
 
 def drain(executor: EventsExecutor, recorder: RecorderNode, quiet_s: float = 0.3, limit_s: float = 2.0) -> None:
@@ -295,22 +304,36 @@ def last_error_line(log_path: Path) -> str:
     return reported_error(log_path) or next((line for line in reversed(_log_lines(log_path)) if line), "")
 
 
+def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float) -> str:
+    """What an outside node must do to take ``role``'s place in the run (docs/contract.md)."""
+    reads = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") + (f" (step k-{lag})" if lag else " (step k)")
+                      for name, lag in wiring.INPUTS[role])
+    writes = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") for name in wiring.OUTPUTS[role])
+    return (f"waiting for the outside node {role!r}: start it as node {role!r} in namespace {NAMESPACE!r}, "
+            f"ROS_DOMAIN_ID={domain_id}; it reads {reads}; it publishes {writes}, each stamped t_k; once matched "
+            f"it publishes '{role}' on {NAMESPACE}/{READY_TOPIC} (docs/contract.md); "
+            f"the run waits lockstep.start_timeout_s = {start_timeout_s:g} s")
+
+
 @interrupts_raise()
 def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
-    """One OS process per model node (installed executables), recorder here; returns steps completed."""
+    """One OS process per model node (as the launch file lists them), recorder here; returns steps completed."""
     run = GraphRun(spec, writer, progress)
     children: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
     try:
+        plan = launch_plan(spec.params, spec.external, spec.launch_file, run.params_path, spec.bag_path)
         env = {**os.environ, **run.lease.env()}
         if os.environ.get("CKDRIVE_INSTALL_BASE"):
             env.update(install_env(Path(os.environ["CKDRIVE_INSTALL_BASE"])))
-        for role, (package, exe) in EXECUTABLES.items():
-            logs[role] = Path(run.tmp.name) / f"{role}.log"
-            with open(logs[role], "wb") as log:
-                children[role] = subprocess.Popen(
-                    [str(executable_path(package, exe)), "--ros-args", "--params-file", str(run.params_path),
-                     "-r", f"__ns:={NAMESPACE}"],
+        for role in spec.external:
+            print(outside_node_instructions(role, run.lease.domain_id, run.start_timeout_s), file=sys.stderr,
+                  flush=True)
+        for node in plan:
+            logs[node.name] = Path(run.tmp.name) / f"{node.name}.log"
+            with open(logs[node.name], "wb") as log:
+                children[node.name] = subprocess.Popen(
+                    [str(executable_path(node.package, node.executable)), *node.ros_args()],
                     env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                     preexec_fn=_die_with_parent,
                 )

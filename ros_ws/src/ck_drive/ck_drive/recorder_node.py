@@ -29,8 +29,8 @@ from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READ
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, stamp_ns
 from ck_drive.bag_writer import BagWriter
+from ck_drive.launch_file import BAG_PATH_PARAMETER
 
-BAG_PATH_PARAMETER = "recorder.bag_path"
 DEFAULT_BAG_PATH = "bags/"
 """A folder (ending in '/' or existing): the bag is ``<folder>/<scenario>_<UTC time>.mcap``."""
 WAIT_LOG_PERIOD_S = 1.0

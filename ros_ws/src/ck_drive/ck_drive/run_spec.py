@@ -10,7 +10,7 @@ from __future__ import annotations
 import datetime as dt
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +19,8 @@ from ck_contract import params as params_mod
 from ck_contract.errors import BagError, ParameterError, ScenarioError
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps
+from ck_contract.wiring import MODEL_NODES
+from ck_drive.launch_file import launch_plan
 from ck_drive.version import __version__
 from ck_master_ctrl_pkg.trajectory import MoveTrajectory, make_trajectory
 from ck_plant_pkg.injector import make_profile
@@ -37,6 +39,10 @@ class RunSpec:
     bag_path: Path
     n_steps: int
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    external: tuple[str, ...] = ()
+    """Model nodes the ``processes`` executor does not start: outside nodes take their place."""
+    launch_file: Path | None = None
+    """The launch file ``processes`` starts its nodes from (None: ck_drive's ckdrive.launch.xml)."""
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
@@ -121,10 +127,19 @@ def prepare(
     scenario_file: str = "",
     bag_path: str | Path | None = None,
     bag_root: Path | None = None,
+    external: Sequence[str] = (),
+    launch_file: str | Path | None = None,
 ) -> RunSpec:
     """Resolve and validate a run. Raises a CkDriveError subclass naming the bad input."""
     if executor not in EXECUTORS:
         raise ParameterError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
+    for role in external:
+        if role not in MODEL_NODES:
+            raise ParameterError(f"--external {role!r}; allowed: one of {', '.join(MODEL_NODES)}")
+        if executor != "processes":
+            raise ParameterError(f"--external {role!r} with executor {executor!r}; allowed: executor 'processes'")
+    if launch_file is not None and (executor != "processes" or not Path(launch_file).is_file()):
+        raise ParameterError(f"launch file {str(launch_file)!r}; allowed: an existing file, with executor 'processes'")
     if drive not in DRIVES:
         raise ParameterError(f"drive {drive!r}; allowed: {', '.join(DRIVES)}")
     scenario = load_scenario(scenario_name, scenario_file)
@@ -146,6 +161,12 @@ def prepare(
     check_bag_path(path)
     spec = RunSpec(p, scenario, executor, path, n_steps(float(scenario["duration_s"]), float(p["control.period_s"])))
     spec.metadata = run_metadata(p, scenario, executor)
+    spec.external = tuple(dict.fromkeys(external))
+    spec.launch_file = Path(launch_file) if launch_file is not None else None
+    if spec.external:
+        spec.metadata["ckdrive"]["external"] = ",".join(spec.external)
+    if executor == "processes":  # the launch file is read before any node starts
+        launch_plan(p, spec.external, spec.launch_file, Path("params.yaml"), path)
     return spec
 
 
