@@ -30,7 +30,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
-from ck_drive.launch_file import NAMESPACE, launch_plan
+from ck_drive.launch_file import NAMESPACE, executable_path, launch_plan
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import RunSpec
@@ -257,16 +257,6 @@ def install_env(install_base: Path) -> dict[str, str]:
         "PYTHONPATH": os.pathsep.join([*site, *([old_path] if old_path else [])]),
         "AMENT_PREFIX_PATH": os.pathsep.join([*map(str, prefixes), *([old_ament] if old_ament else [])]),
     }
-
-
-def executable_path(package: str, executable: str) -> Path:
-    """Where an executable is installed: the colcon install base given by CKDRIVE_INSTALL_BASE
-    (``<base>/<pkg>/lib/<pkg>/<exe>``, what ``ros2 run`` starts), else this environment's bin/."""
-    base = os.environ.get("CKDRIVE_INSTALL_BASE")
-    path = Path(base) / package / "lib" / package / executable if base else Path(sys.executable).parent / executable
-    if not path.exists():
-        raise CkDriveError(f"executable {executable!r} of package {package!r} not found at {str(path)!r}")
-    return path
 
 
 def _die_with_parent() -> None:

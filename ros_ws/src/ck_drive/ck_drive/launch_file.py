@@ -11,7 +11,9 @@ name, so the executor never starts a graph other than the one the file describes
 from __future__ import annotations
 
 import importlib
+import os
 import re
+import sys
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -58,6 +60,16 @@ class LaunchNode:
         for name, value in self.params:
             args += ["-p", f"{name}:={value}"]
         return args
+
+
+def executable_path(package: str, executable: str) -> Path:
+    """Where an executable is installed: the colcon install base given by CKDRIVE_INSTALL_BASE
+    (``<base>/<pkg>/lib/<pkg>/<exe>``, what ``ros2 run`` starts), else this environment's bin/."""
+    base = os.environ.get("CKDRIVE_INSTALL_BASE")
+    path = Path(base) / package / "lib" / package / executable if base else Path(sys.executable).parent / executable
+    if not path.exists():
+        raise LaunchFileError(f"executable {executable!r} of package {package!r} not found at {str(path)!r}")
+    return path
 
 
 def find_pkg_share(package: str) -> Path:
@@ -209,4 +221,7 @@ def launch_plan(params: Mapping[str, Any], external: Sequence[str], path: Path |
                 raise LaunchFileError(f"{where} sets {name} = {text!r} for node {node.name!r}, but the run has "
                                       f"{params[name]!r}; allowed: the run's value (set it with --set or --params, "
                                       "so the bag records it)")
-    return [n for n in nodes if n.name != t.RECORDER_NODE and n.name not in external]
+    plan = [n for n in nodes if n.name != t.RECORDER_NODE and n.name not in external]
+    for node in plan:
+        executable_path(node.package, node.executable)
+    return plan

@@ -1,0 +1,112 @@
+"""A replacement master written from docs/contract.md alone (rclpy and the message types, no
+ckdrive module) takes the master's place in a processes run: the run completes and the bag
+holds the torques it computed."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import time
+from pathlib import Path
+
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from helpers import launched, run_status
+from mcap.reader import make_reader
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.typesys import Stores, get_typestore
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+
+LOCKSTEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                      history=HistoryPolicy.KEEP_LAST, depth=1000)
+READY = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                   history=HistoryPolicy.KEEP_LAST, depth=10)
+PERIOD_NS = 1_000_000
+N_STEPS = 500  # the step scenario: 0.5 s at 1 kHz
+STIFFNESS_NM_PER_M = 2.0e5
+DAMPING_NMS_PER_RAD = 5.0
+
+
+class HoldPositionMaster:
+    """The contract's master, holding the carriage where step 0 finds it:
+    tau = K (x_ref - x_scale) - D w_master."""
+
+    def __init__(self, context: Context) -> None:
+        self.node = rclpy.create_node("master", namespace="/ck", context=context)
+        self.torque_pub = self.node.create_publisher(JointState, "master/torque_command", LOCKSTEP)
+        self.reference_pub = self.node.create_publisher(JointState, "master/reference", LOCKSTEP)
+        self.ready_pub = self.node.create_publisher(String, "lockstep/ready", READY)
+        self.subs = [
+            self.node.create_subscription(JointState, "plant/joint_states", self.on_state, LOCKSTEP),
+            self.node.create_subscription(WrenchStamped, "dob/estimate", lambda _m: None, LOCKSTEP),
+            self.node.create_subscription(WrenchStamped, "slave/preload_command", lambda _m: None, LOCKSTEP),
+        ]
+        self.announced = False
+        self.x_ref_m: float | None = None
+        self.torques_Nm: list[float] = []
+
+    def announce_when_matched(self) -> None:
+        """Start barrier: torque readers plant, dob, recorder; reference reader recorder; every input a writer."""
+        matched = (self.torque_pub.get_subscription_count() >= 3 and self.reference_pub.get_subscription_count() >= 1
+                   and all(s.get_publisher_count() >= 1 for s in self.subs))
+        if matched and not self.announced:
+            self.ready_pub.publish(String(data="master"))
+            self.announced = True
+
+    def on_state(self, msg: JointState) -> None:
+        k = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) // PERIOD_NS
+        assert k == len(self.torques_Nm), f"step {k} after {len(self.torques_Nm)} steps"
+        scale_m = msg.position[msg.name.index("carriage_scale")]
+        if self.x_ref_m is None:
+            self.x_ref_m = scale_m
+        torque_Nm = (STIFFNESS_NM_PER_M * (self.x_ref_m - scale_m)
+                     - DAMPING_NMS_PER_RAD * msg.velocity[msg.name.index("master_motor")])
+        self.torques_Nm.append(torque_Nm)
+        command = JointState(name=["master_motor"], effort=[torque_Nm])
+        command.header.stamp = msg.header.stamp
+        reference = JointState(name=["carriage_reference"], position=[self.x_ref_m], velocity=[0.0], effort=[0.0])
+        reference.header.stamp = msg.header.stamp
+        self.torque_pub.publish(command)
+        self.reference_pub.publish(reference)
+
+
+def domain_from(launcher: subprocess.Popen[str]) -> int:
+    """The domain the launcher prints while it waits for the outside node."""
+    assert launcher.stderr is not None
+    for line in launcher.stderr:
+        match = re.search(r"ROS_DOMAIN_ID=(\d+)", line)
+        if match:
+            return int(match.group(1))
+    raise AssertionError(f"the launcher printed no domain; exit code {launcher.wait()}")
+
+
+def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -> None:
+    bag = tmp_path / "outside.mcap"
+    with launched(bag, "step", extra=("--external", "master")) as launcher:
+        context = Context()
+        rclpy.init(context=context, domain_id=domain_from(launcher))
+        try:
+            master = HoldPositionMaster(context)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(master.node)
+            deadline = time.monotonic() + 120.0
+            while launcher.poll() is None and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
+                master.announce_when_matched()
+            executor.shutdown()
+            master.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        out, err = launcher.communicate(timeout=30)
+        assert launcher.returncode == 0, out + err
+    assert run_status(bag)["complete"] == "true"
+    assert len(master.torques_Nm) == N_STEPS
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with open(bag, "rb") as f:
+        recorded = [typestore.deserialize_cdr(m.data, "sensor_msgs/msg/JointState").effort[0]
+                    for _s, _c, m in make_reader(f).iter_messages(topics=["/ck/master/torque_command"])]
+    assert recorded == master.torques_Nm
+    assert max(abs(x) for x in recorded) > 0.0
