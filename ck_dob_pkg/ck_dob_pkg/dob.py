@@ -26,13 +26,18 @@ class DisturbanceObserver:
     """Estimate (N) of the external force on the carriage along +x."""
 
     def __init__(self, params: Mapping[str, Value]) -> None:
+        self.retune(params)
+        self.reset()
+
+    def retune(self, params: Mapping[str, Value]) -> None:
+        """Take the gains and constants from ``params``; the state (:meth:`reset`) is kept, so a
+        gain set on a running drive applies from the next step on."""
         period_s = float(params["control.period_s"])
         d = derive(params)
         self._pole = math.exp(-2.0 * math.pi * float(params["dob.cutoff_Hz"]) * period_s)
         self._mass_per_period_kg_per_s = float(params["dob.nominal_mass_scale"]) * d.total_mass_kg / period_s
         self._m_per_rad = d.pitch_radius_m / float(params["reducer.ratio"])
         self._N_per_Nm = 1.0 / self._m_per_rad
-        self.reset()
 
     def reset(self) -> None:
         """Forget the estimate and the previous velocity (state before step 0)."""

@@ -26,6 +26,10 @@ class DobStage:
         self._period_s = float(params["control.period_s"])
         self._scale_prev_m: float | None = None
 
+    def retune(self, params: Mapping[str, Any]) -> None:
+        """Take the observer's bandwidth from ``params`` from the next step on (a live change)."""
+        self._dob.retune(params)
+
     def velocity_m_s(self, scale_position_m: float, master_speed_rad_s: float) -> float:
         """Carriage velocity (m/s) the observer uses at this step."""
         if not self._from_scale:

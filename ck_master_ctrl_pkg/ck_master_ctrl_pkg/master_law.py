@@ -39,6 +39,12 @@ class MasterController:
     """
 
     def __init__(self, params: Mapping[str, Value]) -> None:
+        self.retune(params)
+        self.reset()
+
+    def retune(self, params: Mapping[str, Value]) -> None:
+        """Take the gains and constants from ``params``; the state (:meth:`reset`) is kept, so a
+        gain set on a running drive applies from the next step on."""
         d = derive(params)
         r_m = d.pitch_radius_m
         ratio = float(params["reducer.ratio"])
@@ -51,7 +57,6 @@ class MasterController:
         self._dob_Nm_per_N = -r_m / ratio if params["master.dob_compensation"] else 0.0
         self._torque_limit_Nm = float(params["motor.torque_limit_Nm"])
         self._Nm_per_N = r_m / ratio
-        self.reset()
 
     def reset(self) -> None:
         """Clear the speed integral and the saturation flag (state at step 0)."""

@@ -30,9 +30,14 @@ class MasterStage:
         self._limit_m = float(params["protection.following_error_limit_m"])
         self._sample = make_trajectory(trajectory_spec).sample
         self._dual = params["control.drive"] == "dual"
-        self._master_step = MasterController(params).step
+        self._master = MasterController(params)
+        self._master_step = self._master.step
         self._baseline_step = BaselinePid(params).step
         self._initial_preload_N = initial_preload_N(params)
+
+    def retune(self, params: Mapping[str, Any]) -> None:
+        """Take the dual drive's gains from ``params`` from the next step on (a live change)."""
+        self._master.retune(params)
 
     def step(
         self, k: int, scale_position_m: float, master_speed_rad_s: float, dob_prev_N: float | None,

@@ -28,6 +28,12 @@ class PreloadScheduler:
     """Preload magnitude (N, >= 0) from the disturbance estimate (N)."""
 
     def __init__(self, params: Mapping[str, Value]) -> None:
+        self.retune(params)
+        self.reset()
+
+    def retune(self, params: Mapping[str, Value]) -> None:
+        """Take the gains and constants from ``params``; the state (:meth:`reset`) is kept, so a
+        gain set on a running drive applies from the next step on."""
         self._active = params["control.drive"] == "dual"
         self._adaptive = params["slave.preload_mode"] == "adaptive"
         self._fixed_N = float(params["slave.preload_fixed_N"])
@@ -36,7 +42,6 @@ class PreloadScheduler:
         self._max_change_N = float(params["slave.preload_rate_N_per_s"]) * float(params["control.period_s"])
         self._cap_N = preload_cap_N(params)
         self.initial_N = initial_preload_N(params)
-        self.reset()
 
     def reset(self) -> None:
         """Return to the state before step 0: the preload is :attr:`initial_N`."""

@@ -29,13 +29,18 @@ class SlaveForceController:
     """Torque command (Nm) of the slave motor."""
 
     def __init__(self, params: Mapping[str, Value]) -> None:
+        self.retune(params)
+        self.reset()
+
+    def retune(self, params: Mapping[str, Value]) -> None:
+        """Take the gains and constants from ``params``; the state (:meth:`reset`) is kept, so a
+        gain set on a running drive applies from the next step on."""
         self._active = params["control.drive"] == "dual"
         self._Nm_per_N = derive(params).pitch_radius_m / float(params["reducer.ratio"])
         self._kf = float(params["slave.force_gain"])
         self._integral_step = float(params["control.period_s"]) / float(params["slave.force_integral_time_s"])
         self._ks_Nms_per_rad = float(params["slave.speed_sync_gain_Nms_per_rad"])
         self._torque_limit_Nm = float(params["motor.torque_limit_Nm"])
-        self.reset()
 
     def reset(self) -> None:
         """Clear the force integral and the saturation flag (state at step 0)."""

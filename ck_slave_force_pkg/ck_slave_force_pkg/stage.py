@@ -16,7 +16,13 @@ class SlaveStage:
         self._dual = params["control.drive"] == "dual"
         self._preload = PreloadScheduler(params)
         self._preload_step = self._preload.step
-        self._law_step = SlaveForceController(params).step
+        self._law = SlaveForceController(params)
+        self._law_step = self._law.step
+
+    def retune(self, params: Mapping[str, Any]) -> None:
+        """Take the preload and force-loop gains from ``params`` from the next step on (a live change)."""
+        self._preload.retune(params)
+        self._law.retune(params)
 
     @property
     def initial_preload_N(self) -> float:

@@ -22,11 +22,16 @@ from ck_contract import cdr, params
 from ck_contract import topics as t
 from ck_contract.lockstep_node import PROGRESS_TOPIC, RECORDER_WINDOW_STEPS, NodeFailure
 from ck_contract.messages import LOCKSTEP_QOS
+from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS
+from ck_contract.params_doc import sources
 from ck_contract.timebase import stamp_ns
 from ck_dob_pkg.dob_node import DobNode
 from ck_drive.domains import DomainLease
 from ck_drive.graph import NAMESPACE, ros_context
+from ck_master_ctrl_pkg.master_node import MasterNode
+from ck_plant_pkg.injector_node import InjectorNode
 from ck_plant_pkg.plant_node import PlantNode
+from ck_slave_force_pkg.slave_node import SlaveNode
 
 
 @pytest.fixture
@@ -122,3 +127,45 @@ def test_only_the_recorder_may_report_progress_to_the_plant(context: Context) ->
     finally:
         intruder.destroy_node()
         plant.destroy_node()
+
+
+@pytest.mark.parametrize("node_class", [PlantNode, DobNode, MasterNode, SlaveNode, InjectorNode])
+def test_a_node_declares_its_parameters_with_descriptors(context: Context, node_class: type) -> None:
+    """Only the parameters it reads, each with its unit and source, type, range and read-only flag."""
+    node = node_class(context=context, namespace="/descriptors")
+    try:
+        role = node.role
+        declared = {name for name in node._parameters if name not in ("use_sim_time", "start_type_description_service")}
+        assert declared == set(NODE_PARAMETERS[role])
+        notes = sources()
+        for name, descriptor in zip(sorted(declared), node.describe_parameters(sorted(declared)), strict=True):
+            spec = params.SCHEMA[name]
+            assert descriptor.description == notes[name] != "", name
+            assert descriptor.read_only == (name not in LIVE_PARAMETERS[role]), name
+            assert spec.allowed() in descriptor.additional_constraints
+            if spec.kind is float and spec.lo is not None and spec.hi is not None:
+                assert (descriptor.floating_point_range[0].from_value,
+                        descriptor.floating_point_range[0].to_value) == (spec.lo, spec.hi), name
+    finally:
+        node.destroy_node()
+
+
+def test_a_live_set_is_checked_and_staged_for_the_next_step(context: Context) -> None:
+    node = MasterNode(context=context, namespace="/live")
+    try:
+        gain = "master.position_gain_per_s"
+        refused = [
+            node.set_parameters([Parameter(gain, value="banana")])[0],
+            node.set_parameters([Parameter(gain, value=-100.0)])[0],
+            node.set_parameters([Parameter(gain, value=0.0)])[0],  # the range's open lower bound
+            node.set_parameters([Parameter("carriage.mass_kg", value=9000.0)])[0],
+        ]
+        assert [r.successful for r in refused] == [False] * 4
+        assert "type" in refused[0].reason.lower() and "range" in refused[1].reason.lower()
+        assert "out of range" in refused[2].reason and "read-only" in refused[3].reason
+        assert node.params[gain] == params.default_values()[gain]
+        assert node.set_parameters([Parameter(gain, value=250.0)])[0].successful
+        assert node.params[gain] == params.default_values()[gain]  # not before the next step
+        assert node._pending == {gain: 250.0}
+    finally:
+        node.destroy_node()

@@ -19,11 +19,21 @@ import numpy as np
 from ck_analysis import iso230_2
 from ck_analysis import metrics as m
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
-from ck_analysis.signals import RunSignals, extract_signals, find_topic, run_info, run_params, scenario_analysis
+from ck_analysis.parameter_changes import describe, read_changes
+from ck_analysis.signals import (
+    OPTIONAL_TOPICS,
+    RunSignals,
+    extract_signals,
+    find_topic,
+    run_info,
+    run_params,
+    scenario_analysis,
+)
 from ck_contract import topics as t
 from ck_contract.derived import derive
-from ck_contract.errors import CkDriveError, ScenarioError
+from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
 from ck_contract.params import Params
+from ck_contract.timebase import period_ns
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
 GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2")
@@ -312,11 +322,35 @@ def _finite(group: str, values: dict[str, float], notes: list[str]) -> dict[str,
     return {k: float(v) for k, v in values.items() if math.isfinite(v)}
 
 
-def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
+def _foreign_run(params_file: str | None) -> tuple[dict[str, str], Params, dict[str, Any], str]:
+    """Identity, parameters and analysis of a bag of the contract's topics recorded without
+    ckdrive's metadata (``ros2 bag record``, say): the parameters from ``params_file`` or the
+    CK61250 defaults, the scenario their ``run.scenario`` (or ``run.scenario_file``) names."""
+    from ck_contract import params as params_mod
+    from ck_contract.scenarios import load_scenario
+    from ck_drive.run_spec import resolve_measurements
+
+    params = params_mod.load(params_file)
+    scenario = load_scenario(str(params["run.scenario"]), str(params["run.scenario_file"]))
+    resolve_measurements(scenario)
+    source = f"parameter file {params_file!r}" if params_file else "the CK61250 defaults"
+    note = (f"the bag has no ckdrive metadata: parameters from {source}, scenario {scenario['name']!r} "
+            "from their run.scenario")
+    info = {"scenario": str(scenario["name"]), "drive": str(params["control.drive"]), "executor": ""}
+    return info, params, scenario.get("analysis", {}), note
+
+
+def analyze_data(bag: BagData, path: str, params_file: str | None = None) -> dict[str, Any]:
     """Analyse a bag already read (see :func:`analyze_bag`)."""
-    info = run_info(bag)
-    params = run_params(bag)
-    analysis = scenario_analysis(bag)
+    notes: list[str] = []
+    if "params_yaml" in bag.metadata.get("ckdrive", {}):
+        if params_file is not None:
+            raise ParameterError(f"--params {params_file!r}: this bag records its own parameters; allowed: "
+                                 "--params only for a bag without ckdrive metadata")
+        info, params, analysis = run_info(bag), run_params(bag), scenario_analysis(bag)
+    else:
+        info, params, analysis, note = _foreign_run(params_file)
+        notes.append(note)
     status = bag.metadata.get("run_status", {})
     result: dict[str, Any] = {
         "bag": path,
@@ -327,8 +361,12 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
         "complete": status.get("complete") == "true",
         "stop_reason": status.get("reason", ""),
         "steps": 0,
+        "parameter_changes": describe(read_changes(path, bag.metadata, period_ns(float(params["control.period_s"]))),
+                                      params, float(params["control.period_s"])),
     }
-    notes: list[str] = []
+    absent = [name for name in OPTIONAL_TOPICS if find_topic(bag.topics, name) is None]
+    if absent:
+        notes.append(f"the bag has no topic {', '.join(repr(a) for a in absent)}: what needs it is left out")
     if "groups" not in analysis:
         notes.append(f"the scenario names no analysis groups; computed: {', '.join(DEFAULT_GROUPS)}")
     groups = _groups(analysis)
@@ -352,7 +390,7 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
     return result
 
 
-def analyze_bag(path: str | Path) -> dict[str, Any]:
+def analyze_bag(path: str | Path, params_file: str | None = None) -> dict[str, Any]:
     """Analyse the run recorded in the MCAP file ``path``; a JSON-serialisable dict.
 
     Keys: ``bag``, ``truncated``, ``problem``, ``scenario``, ``drive``, ``executor``,
@@ -361,9 +399,11 @@ def analyze_bag(path: str | Path) -> dict[str, Any]:
     ``preload``, ``iso230_2``, and ``protection`` always), ``iso230_2_targets`` (per-target table, m)
     with ISO 230-2, and ``notes`` (what was left out and why). Raises only
     :class:`CkDriveError` subclasses (:class:`BagError`, :class:`ParameterError`,
-    :class:`ScenarioError`).
+    :class:`ScenarioError`). A bag without ckdrive's metadata is analysed with the parameters of
+    ``params_file`` (or the CK61250 defaults), which a note says; ``parameter_changes`` lists
+    the live changes the run recorded (step, time_s, node, name, old, new).
     """
-    return analyze_data(read_bag(path), str(path))
+    return analyze_data(read_bag(path), str(path), params_file)
 
 
 _UNITS = {"_um": "µm", "_ms": "ms", "_s": "s", "_pct": "%", "_kN": "kN"}
@@ -395,6 +435,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
     for group in (*GROUPS, PROTECTION):
         for name, value in result.get(group, {}).items():
             lines.append(f"{group:<12} {name:<28} {value:>12.4g}  {_unit(name)}")
+    lines.extend(f"change   step {c['step']} ({c['time_s']:g} s): {c['node']} {c['name']} {c['old']!r} -> {c['new']!r}"
+                 for c in result.get("parameter_changes", ()))
     lines.extend(f"note: {note}" for note in result.get("notes", ()))
     return "\n".join(lines)
 

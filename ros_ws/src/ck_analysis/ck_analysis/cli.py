@@ -11,6 +11,7 @@ import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from ck_contract.errors import CkDriveError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
@@ -29,7 +30,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="run a scenario and record it to one MCAP")
-    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help=f"one of: {', '.join(SCENARIO_NAMES)}")
+    run.add_argument("scenario", nargs="?", help=f"one of: {', '.join(SCENARIO_NAMES)} (default {DEFAULT_SCENARIO})")
     run.add_argument("--executor", default="direct", help="direct | composed | processes")
     run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (baseline)")
     run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own")
@@ -39,12 +40,16 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--external", metavar="NODE", action="append", default=[],
                      help="processes: do not start NODE (plant, injector, dob, master, slave); wait for an outside "
                           "node in its place (docs/contract.md); repeatable")
+    run.add_argument("--from-bag", metavar="BAG", help="rerun the run recorded in BAG: its scenario, drive, "
+                                                       "parameters and live parameter changes (--set still applies)")
     run.add_argument("--launch-file", metavar="FILE", help="processes: start the nodes this launch file lists "
                                                            "(default: ck_drive's ckdrive.launch.xml)")
     _add_param_args(run)
 
     an = sub.add_parser("analyze", help="metrics of a recorded run, from the bag alone")
     an.add_argument("bag")
+    an.add_argument("--params", metavar="FILE", help="for a bag without ckdrive metadata (ros2 bag record): its "
+                                                     "run's parameter file (default: the CK61250 defaults)")
     an.add_argument("--json", metavar="FILE")
     an.add_argument("--plots", metavar="DIR")
 
@@ -75,15 +80,27 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from ck_drive.run_spec import parse_set, prepare
     from ck_drive.runner import execute
 
-    spec = prepare(a.scenario, drive=a.drive, executor=a.executor, params_file=a.params,
-                   overrides=parse_set(a.set), scenario_file=a.scenario_file, bag_path=a.bag,
-                   external=a.external, launch_file=a.launch_file)
+    options: dict[str, Any] = {"drive": a.drive, "params_file": a.params, "overrides": parse_set(a.set),
+                               "scenario_file": a.scenario_file}
+    scenario = a.scenario
+    if a.from_bag:
+        from ck_analysis.rerun import rerun_from_bag
+
+        if a.params or a.scenario_file or a.scenario is not None:
+            raise CkDriveError(f"--from-bag {a.from_bag!r} takes the scenario and parameters from the bag; "
+                               "allowed beside it: --set, --executor, --bag")
+        rerun = rerun_from_bag(a.from_bag)
+        scenario = rerun.scenario
+        options.update(drive=rerun.drive, overrides={**rerun.overrides, **options["overrides"]},
+                       scenario_file=rerun.scenario_file, changes=rerun.changes)
+    spec = prepare(scenario or DEFAULT_SCENARIO, executor=a.executor, bag_path=a.bag, external=a.external,
+                   launch_file=a.launch_file, **options)
     outcome = execute(spec, show_progress=not a.no_progress)
     result = analyze_bag(str(outcome.bag_path))
     result["real_time_factor"] = outcome.real_time_factor
     print(f"bag: {outcome.bag_path}")
     print(f"{outcome.steps} steps, {outcome.sim_s:.3f} s simulated in {outcome.wall_s:.2f} s "
-          f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, drive {a.drive})")
+          f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, drive {options['drive']})")
     print(format_summary(result))
     if a.json:
         Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")
@@ -93,7 +110,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
 def _cmd_analyze(a: argparse.Namespace) -> int:
     from ck_analysis.analyze import analyze_bag, format_summary, write_plots
 
-    result = analyze_bag(a.bag)
+    result = analyze_bag(a.bag, a.params)
     print(format_summary(result))
     if a.json:
         Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")

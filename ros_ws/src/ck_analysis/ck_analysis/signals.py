@@ -86,7 +86,7 @@ def _rows_of(series_stamps_ns: np.ndarray, stamps_ns: np.ndarray) -> np.ndarray:
 
 
 _REQUIRED = (t.PLANT_STATE, t.ERROR_SOURCES_TOPIC, t.MASTER_REFERENCE)
-_OPTIONAL = (t.MASTER_MESH_FORCE, t.SLAVE_MESH_FORCE, t.CUTTING_FORCE, t.DOB_ESTIMATE, t.PRELOAD_COMMAND)
+OPTIONAL_TOPICS = (t.MASTER_MESH_FORCE, t.SLAVE_MESH_FORCE, t.CUTTING_FORCE, t.DOB_ESTIMATE, t.PRELOAD_COMMAND)
 
 
 def extract_signals(bag: BagData, period_s: float) -> RunSignals:
@@ -98,7 +98,7 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
     Raises :class:`BagError` when a required topic (plant state, error sources, reference) or
     joint is missing.
     """
-    keys = {name: find_topic(bag.topics, name) for name in (*_REQUIRED, *_OPTIONAL)}
+    keys = {name: find_topic(bag.topics, name) for name in (*_REQUIRED, *OPTIONAL_TOPICS)}
     missing = [name for name in _REQUIRED if keys[name] is None]
     if missing:
         raise BagError(f"bag has no topic {missing[0]!r} (topics: {', '.join(sorted(bag.topics)) or 'none'})")

@@ -14,15 +14,25 @@ from collections.abc import Callable
 from typing import Any
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterEvent,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from std_msgs.msg import String
 
-from ck_contract import cdr, messages, params, transport, wiring
+from ck_contract import cdr, messages, params, params_doc, transport, wiring
 from ck_contract import topics as t
-from ck_contract.errors import CkDriveError, LockstepTimeout
+from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
 from ck_contract.gate import StepGate
+from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_CHANGES_TOPIC
 from ck_contract.records import JointFields
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
@@ -48,15 +58,51 @@ class NodeFailure(CkDriveError):
         self.reason = reason
 
 
+_ROS_TYPES = {float: ParameterType.PARAMETER_DOUBLE, int: ParameterType.PARAMETER_INTEGER,
+              str: ParameterType.PARAMETER_STRING, bool: ParameterType.PARAMETER_BOOL}
+
+
+def parameter_descriptor(name: str, live: bool) -> ParameterDescriptor:
+    """The ROS descriptor of contract parameter ``name``: its type, unit and source (the comment
+    beside it in the CK61250 file), its range, and read-only unless it may be set ``live``."""
+    spec = params.SCHEMA[name]
+    descriptor = ParameterDescriptor(
+        name=name, type=_ROS_TYPES[spec.kind], read_only=not live,
+        description=params_doc.sources().get(name, ""),
+        additional_constraints=f"allowed: {spec.allowed()}" + ("; may be set while the graph runs (applies at the "
+                                                               "next step, recorded)" if live else ""),
+    )
+    if spec.kind is float and spec.lo is not None and spec.hi is not None:
+        descriptor.floating_point_range = [FloatingPointRange(from_value=spec.lo, to_value=spec.hi, step=0.0)]
+    elif spec.kind is int and spec.lo is not None and spec.hi is not None:
+        descriptor.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+    return descriptor
+
+
+def declare_parameters(node: Node, names: tuple[str, ...], live: tuple[str, ...] = ()) -> params.Params:
+    """Declare parameters ``names`` on ``node`` with their descriptors, defaults from the CK61250
+    file, and check each value. An integer given for a floating-point parameter (``-p x:=100``)
+    is taken as the float it means. Raises :class:`ParameterError` naming a bad value."""
+    defaults = params.default_values()
+    overrides = node._parameter_overrides  # rclpy's parsed --params-file / -p values, read before declaring
+    values: dict[str, Any] = {}
+    for name in names:
+        spec = params.SCHEMA[name]
+        given = overrides.get(name)
+        if spec.kind is float and given is not None and given.type_ == Parameter.Type.INTEGER:
+            overrides[name] = Parameter(name, value=float(given.value))
+        try:
+            values[name] = node.declare_parameter(name, defaults[name], parameter_descriptor(name, name in live)).value
+        except (InvalidParameterTypeException, InvalidParameterValueException):
+            raise ParameterError(f"parameter {name!r} = {given.value if given else None!r} of node "
+                                 f"{node.get_name()!r}; allowed: {spec.allowed()}") from None
+    return {name: params.check_value(name, value) for name, value in values.items()}
+
+
 def declare_contract_parameters(node: Node) -> params.Params:
-    """Declare every contract parameter on ``node`` (any type accepted) and validate the set."""
-    defaults = params.read_params_file(params.default_params_path())
-    descriptor = ParameterDescriptor(dynamic_typing=True)
-    raw: dict[str, Any] = {}
-    for name in params.SCHEMA:
-        value = node.declare_parameter(name, defaults[name], descriptor).value
-        raw[name] = value
-    return params.validate(raw)
+    """Declare every contract parameter on ``node``, read-only, and validate the whole set (the
+    recorder: it records them all)."""
+    return params.validate(declare_parameters(node, tuple(params.SCHEMA)))
 
 
 def input_decoder(topic: str) -> Callable[[bytes], Any]:
@@ -76,7 +122,11 @@ class LockstepNode(Node):
     def __init__(self, role: str, **node_kwargs: Any) -> None:
         super().__init__(role, **node_kwargs)
         self.role = role
-        self.params = declare_contract_parameters(self)
+        self.params = declare_parameters(self, NODE_PARAMETERS[role], LIVE_PARAMETERS[role])
+        self._live = LIVE_PARAMETERS[role]
+        self._pending: dict[str, params.Value] = {}
+        self._changes_pub = self.create_publisher(ParameterEvent, PARAMETER_CHANGES_TOPIC, messages.LOCKSTEP_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.scenario: Scenario = load_scenario(str(self.params["run.scenario"]), str(self.params["run.scenario_file"]))
         self.period_s = float(self.params["control.period_s"])
         self.period_ns = period_ns(self.period_s)
@@ -163,9 +213,46 @@ class LockstepNode(Node):
 
         return callback
 
+    # -- live parameters -----------------------------------------------------------------
+    def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        """Accept a set of live parameters whose values the schema allows; they apply at the next
+        step (:meth:`_apply_changes`). rclpy refuses read-only parameters, wrong types and values
+        out of a declared range before this is called."""
+        staged = {}
+        for change in changes:
+            if change.name not in self._live:
+                return SetParametersResult(successful=False, reason=f"parameter {change.name!r} of node "
+                                           f"{self.role!r} cannot change while the graph runs")
+            try:
+                staged[change.name] = params.check_value(change.name, change.value)
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        self._pending.update(staged)
+        return SetParametersResult(successful=True)
+
+    def _apply_changes(self, k: int) -> None:
+        """Apply the live changes accepted since the last step, before step ``k``, and record each on
+        ``parameter_changes`` stamped t_k (old values: the run's parameters and earlier changes)."""
+        event = ParameterEvent(node=self.get_fully_qualified_name())
+        event.stamp.sec, event.stamp.nanosec = divmod(self.stamp_ns(k), 1_000_000_000)
+        for name, value in self._pending.items():
+            self.get_logger().info(f"step {k}: {name} {self.params[name]!r} -> {value!r}")
+            self.params[name] = value
+            event.changed_parameters.append(Parameter(name, value=value).to_parameter_msg())
+        self._pending.clear()
+        self.retune(self.params)
+        self._changes_pub.publish(event)
+
+    def retune(self, values: params.Params) -> None:
+        """Take live-changed parameter ``values`` into the node's core (``self.stage`` of a node
+        with live parameters)."""
+        self.stage.retune(values)
+
     def _run_ready_steps(self) -> None:
         try:
             while not self.done and self._gate.ready(self.step) and self.may_compute(self.step):
+                if self._pending:
+                    self._apply_changes(self.step)
                 self.compute(self.step, self._gate.take(self.step))
                 self.step += 1
                 self._waiting_since = time.monotonic()

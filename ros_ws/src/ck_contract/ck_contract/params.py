@@ -278,7 +278,7 @@ def validate(raw: Mapping[str, Any]) -> Params:
 
 
 @functools.cache
-def _default_values() -> Params:
+def default_values() -> Params:
     """The CK61250 default file's values, read once."""
     return read_params_file(default_params_path())
 
@@ -286,7 +286,7 @@ def _default_values() -> Params:
 def _changes_note(params: Params) -> str:
     """Which drive parameters differ from the CK61250 defaults: the inputs a failed cross-check
     follows from (the ``run.`` group only chooses the scenario and never enters one)."""
-    defaults = _default_values()
+    defaults = default_values()
     changed = [name for name in SCHEMA if not name.startswith("run.") and params[name] != defaults.get(name)]
     return f" (set apart from the CK61250 defaults: {', '.join(changed)})" if changed else ""
 

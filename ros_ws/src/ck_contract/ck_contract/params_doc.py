@@ -6,6 +6,7 @@ page and the code disagree.
 
 from __future__ import annotations
 
+import functools
 import re
 
 from ck_contract.params import SCHEMA, default_params_path, read_params_file
@@ -13,6 +14,7 @@ from ck_contract.params import SCHEMA, default_params_path, read_params_file
 _LINE = re.compile(r"^(?P<indent>\s*)(?P<key>[A-Za-z_][A-Za-z0-9_]*):\s*(?P<value>[^#]*?)\s*(?:#\s*(?P<note>.*))?$")
 
 
+@functools.cache
 def sources() -> dict[str, str]:
     """Dotted parameter name -> the comment (unit and source) written beside it in the default file."""
     notes: dict[str, str] = {}

@@ -210,8 +210,17 @@ def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     run, values = schedule.run, recorder.values
     unpack_outputs, unpack_reference = recorder.unpack["outputs"], recorder.unpack["reference"]
 
+    changes: dict[int, list[tuple[str, str, Any]]] = {}
+    for k, node, name, value in spec.changes:
+        changes.setdefault(k, []).append((node, name, value))
+
     def step(k: int) -> None:
         run(k, values, unpack_outputs, unpack_reference)
 
-    record_steps(recorder, schedule.n_steps, step, progress)
+    def step_with_changes(k: int) -> None:
+        for node, name, value in changes.get(k, ()):
+            schedule.retune(node, name, value)
+        run(k, values, unpack_outputs, unpack_reference)
+
+    record_steps(recorder, schedule.n_steps, step_with_changes if changes else step, progress)
     return schedule.n_steps

@@ -87,6 +87,7 @@ class GraphRun:
         self.writer = writer
         self.progress = progress
         self.lease = DomainLease()
+        print(f"domain {self.lease.domain_id}", file=sys.stderr, flush=True)
         self.tmp = tempfile.TemporaryDirectory(prefix="ckdrive-run-")
         self.params_path = Path(self.tmp.name) / "params.yaml"
         self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -26,11 +26,13 @@ from ck_contract import cdr, messages
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
 from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
+from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, stamp_ns
 from ck_drive.bag_writer import BagWriter
 from ck_drive.launch_file import BAG_PATH_PARAMETER
 
+PARAMETER_EVENT = "rcl_interfaces/msg/ParameterEvent"
 DEFAULT_BAG_PATH = "bags/"
 """A folder (ending in '/' or existing): the bag is ``<folder>/<scenario>_<UTC time>.mcap``."""
 WAIT_LOG_PERIOD_S = 1.0
@@ -69,6 +71,11 @@ class RecorderNode(Node):
                 raw=True,
             )
             self._subs.append(sub)
+        changes = self.resolve_topic_name(PARAMETER_CHANGES_TOPIC)
+        writer.add_topic(changes, PARAMETER_EVENT)
+        self.changes = 0
+        self._changes_sub = self.create_subscription(
+            ParameterEvent, PARAMETER_CHANGES_TOPIC, self._on_change(changes), messages.LOCKSTEP_QOS, raw=True)
         self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
         self._progress_pub = self.create_publisher(
             messages.TOPIC_CLASSES[t.CLOCK], PROGRESS_TOPIC, messages.LOCKSTEP_QOS)
@@ -90,6 +97,14 @@ class RecorderNode(Node):
                 self._incomplete -= 1
             if count % PROGRESS_EVERY_STEPS == 0:
                 self.report_progress()
+
+        return callback
+
+    def _on_change(self, topic: str) -> Any:
+        """Callback recording a live parameter change (logged at the step it applies to)."""
+        def callback(data: bytes) -> None:
+            self.writer.write(topic, cdr.stamp_ns_of(data), data)
+            self.changes += 1
 
         return callback
 

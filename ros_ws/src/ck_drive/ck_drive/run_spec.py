@@ -43,6 +43,8 @@ class RunSpec:
     """Model nodes the ``processes`` executor does not start: outside nodes take their place."""
     launch_file: Path | None = None
     """The launch file ``processes`` starts its nodes from (None: ck_drive's ckdrive.launch.xml)."""
+    changes: tuple[tuple[int, str, str, Any], ...] = ()
+    """Live parameter changes to replay, ``(step, node, name, value)`` (the ``direct`` executor)."""
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
@@ -129,6 +131,7 @@ def prepare(
     bag_root: Path | None = None,
     external: Sequence[str] = (),
     launch_file: str | Path | None = None,
+    changes: Sequence[tuple[int, str, str, Any]] = (),
 ) -> RunSpec:
     """Resolve and validate a run. Raises a CkDriveError subclass naming the bad input."""
     if executor not in EXECUTORS:
@@ -165,9 +168,32 @@ def prepare(
     spec.launch_file = Path(launch_file) if launch_file is not None else None
     if spec.external:
         spec.metadata["ckdrive"]["external"] = ",".join(spec.external)
+    spec.changes = checked_changes(changes, executor, spec.n_steps)
+    if spec.changes:
+        spec.metadata["ckdrive"]["parameter_changes"] = json.dumps([list(c) for c in spec.changes])
     if executor == "processes":  # the launch file is read before any node starts
         launch_plan(p, spec.external, spec.launch_file, Path("params.yaml"), path)
     return spec
+
+
+def checked_changes(changes: Sequence[tuple[int, str, str, Any]], executor: str,
+                    steps: int) -> tuple[tuple[int, str, str, Any], ...]:
+    """Live changes to replay, each a live parameter of its node, in step order; only ``direct``
+    replays them (a ROS run takes its changes from ``ros2 param set``)."""
+    from ck_contract.node_params import LIVE_PARAMETERS
+
+    out = []
+    for step, node, name, value in sorted(changes, key=lambda c: c[0]):
+        if name not in LIVE_PARAMETERS.get(node, ()):
+            raise ParameterError(f"parameter change {name!r} of node {node!r}; allowed: the live parameters of "
+                                 "ck_contract.node_params.LIVE_PARAMETERS")
+        if not 0 <= step < steps:
+            raise ParameterError(f"parameter change of {name!r} at step {step}; allowed: a step in [0, {steps - 1}]")
+        out.append((int(step), node, name, params_mod.check_value(name, value)))
+    if out and executor != "direct":
+        raise ParameterError(f"replaying recorded parameter changes with executor {executor!r}; allowed: executor "
+                             "'direct' (set them live with ros2 param set in a ROS run)")
+    return tuple(out)
 
 
 def run_metadata(params: params_mod.Params, scenario: Scenario, executor: str) -> dict[str, dict[str, str]]:

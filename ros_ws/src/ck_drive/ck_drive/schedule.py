@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from ck_contract import records
+from ck_contract import topics as t
 from ck_contract.derived import initial_preload_N
 from ck_contract.records import JointFields, WrenchFields
 from ck_contract.scenarios import Scenario, initial_position_m
@@ -53,6 +54,12 @@ class StepSchedule:
         self._master_prev_Nm: float | None = None
         self._slave_prev_Nm: float | None = None
         self._preload_prev_N: float | None = None
+
+    def retune(self, node: str, name: str, value: Any) -> None:
+        """Set parameter ``name`` of ``node`` (dob, master or slave) to ``value`` from the next step on,
+        as the node does when the parameter is set live (``ck_contract.node_params.LIVE_PARAMETERS``)."""
+        self.params = {**self.params, name: value}
+        {t.DOB_NODE: self.dob, t.MASTER_NODE: self.master, t.SLAVE_NODE: self.slave}[node].retune(self.params)
 
     def run(self, k: int, published: list[Any], unpack_outputs: Unpack, unpack_reference: Unpack) -> None:
         """Run step ``k``: the plant's t_k outputs, the peers, then integration to t_k+1.

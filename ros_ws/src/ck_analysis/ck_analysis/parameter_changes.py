@@ -1,0 +1,72 @@
+"""Live parameter changes of a run, read from its bag.
+
+A node records each change it applies on ``parameter_changes`` (rcl_interfaces/ParameterEvent,
+stamped with the step it first applies to); a ``direct`` rerun of a bag records the changes it
+applied in its ``ckdrive`` metadata (``parameter_changes``, JSON). The old value of each change is
+the run's parameter (metadata) or the change before it.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NamedTuple
+
+from ck_contract.errors import BagError
+from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
+
+_VALUE_FIELDS = {1: "bool_value", 2: "integer_value", 3: "double_value", 4: "string_value"}
+
+
+class Change(NamedTuple):
+    """A parameter of ``node`` set to ``value`` from step ``step`` on."""
+
+    step: int
+    node: str
+    name: str
+    value: Any
+
+
+def changes_to_json(changes: list[Change]) -> str:
+    """The metadata form of ``changes``."""
+    return json.dumps([list(c) for c in changes])
+
+
+def read_changes(path: str | Path, metadata: Mapping[str, Mapping[str, str]], period_ns: int) -> list[Change]:
+    """Every live change recorded in bag ``path`` (topic or metadata), in step order."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    recorded = metadata.get("ckdrive", {}).get("parameter_changes")
+    if recorded:
+        return [Change(int(k), str(node), str(name), value) for k, node, name, value in json.loads(recorded)]
+    changes: list[Change] = []
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            topics = [c.topic for c in (summary.channels.values() if summary else [])
+                      if c.topic.rsplit("/", 1)[-1] == PARAMETER_CHANGES_TOPIC]
+            if not topics:
+                return []
+            for _schema, _channel, message, event in reader.iter_decoded_messages(topics=topics):
+                step = message.log_time // period_ns
+                for p in event.changed_parameters:
+                    changes.append(Change(step, event.node.rsplit("/", 1)[-1], p.name,
+                                          getattr(p.value, _VALUE_FIELDS[p.value.type])))
+    except (McapError, OSError, KeyError, ValueError) as exc:
+        raise BagError(f"bag {str(path)!r}: its parameter changes cannot be read: {exc}") from None
+    return sorted(changes, key=lambda c: c.step)
+
+
+def describe(changes: list[Change], params: Mapping[str, Any], period_s: float) -> list[dict[str, Any]]:
+    """Each change as ``step``, ``time_s``, ``node``, ``name``, ``old``, ``new``."""
+    current = dict(params)
+    out = []
+    for c in changes:
+        out.append({"step": c.step, "time_s": c.step * period_s, "node": c.node, "name": c.name,
+                    "old": current.get(c.name), "new": c.value})
+        current[c.name] = c.value
+    return out

@@ -1,0 +1,67 @@
+"""Which parameters each node reads (the only ones it declares) and which it lets be set live.
+
+Pure data. ``tests/unit/drive/test_node_parameters.py`` builds every node's core over the drive's
+configurations and fails when a list misses a parameter the core reads or holds one it never reads.
+The recorder declares every parameter: it records them all in the bag.
+"""
+
+from __future__ import annotations
+
+from ck_contract import topics as t
+
+LOCKSTEP: tuple[str, ...] = (
+    "control.period_s", "lockstep.timeout_s", "lockstep.start_timeout_s", "run.scenario", "run.scenario_file",
+)
+"""What every lockstep node reads: the period, its timeouts and the scenario (its step count)."""
+
+DRIVE_TRAIN: tuple[str, ...] = (
+    "control.drive", "carriage.mass_kg", "motor.inertia_kgm2", "motor.torque_limit_Nm",
+    "reducer.ratio", "reducer.efficiency", "reducer.stiffness_Nm_per_rad", "reducer.damping_ratio",
+    "reducer.backlash_arcmin", "gear.module_m", "gear.teeth", "gear.pressure_angle_deg", "gear.face_width_m",
+    "gear.helix_angle_deg", "gear.addendum_coef", "gear.single_pair_stiffness_N_per_mm_um", "gear.backlash_m",
+    "rack.mount_stiffness_N_per_m",
+)
+"""What the derived quantities (``ck_contract.derived.derive``: pitch radius, masses, stiffnesses,
+the motor's force limit) are computed from."""
+
+PRELOAD_START: tuple[str, ...] = ("slave.preload_mode", "slave.preload_fixed_N", "slave.preload_min_N")
+"""What the preload the run starts with is computed from (``derived.initial_preload_N``)."""
+
+NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
+    t.PLANT_NODE: (
+        *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "plant.substeps", "motor.viscous_Nms_per_rad",
+        "servo.natural_freq_Hz", "servo.damping_ratio", "gear.stiffness_model", "gear.fourier_harmonics",
+        "gear.pinion_spacing_m", "rack.pitch_error_amplitude_m", "rack.cumulative_pitch_error_m_per_m",
+        "carriage.structure_stiffness_N_per_m", "friction.mu", "friction.drag_N", "friction.breakaway_ratio",
+        "friction.breakaway_velocity_m_s", "friction.viscous_Ns_per_m", "thermal.expansion_per_K",
+        "thermal.temperature_rise_K", "thermal.rise_time_s", "thermal.reference_position_m", "scale.resolution_m",
+        "protection.state_limit_m",
+    ),
+    t.INJECTOR_NODE: LOCKSTEP,
+    t.DOB_NODE: (*LOCKSTEP, *DRIVE_TRAIN, "dob.cutoff_Hz", "dob.nominal_mass_scale", "dob.velocity_source"),
+    t.MASTER_NODE: (
+        *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "master.position_gain_per_s", "master.velocity_ff",
+        "master.accel_ff", "master.speed_gain_Nms_per_rad", "master.speed_integral_time_s", "master.dob_compensation",
+        "baseline.kp_N_per_m", "baseline.ki_N_per_m_s", "baseline.kd_Ns_per_m", "baseline.derivative_filter_Hz",
+        "protection.following_error_limit_m",
+    ),
+    t.SLAVE_NODE: (
+        *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "slave.force_gain", "slave.force_integral_time_s",
+        "slave.speed_sync_gain_Nms_per_rad", "slave.preload_ratio", "slave.preload_rate_N_per_s",
+    ),
+}
+
+LIVE_PARAMETERS: dict[str, tuple[str, ...]] = {
+    t.PLANT_NODE: (),
+    t.INJECTOR_NODE: (),
+    t.DOB_NODE: ("dob.cutoff_Hz",),
+    t.MASTER_NODE: ("master.position_gain_per_s", "master.velocity_ff", "master.speed_gain_Nms_per_rad",
+                    "master.speed_integral_time_s", "master.dob_compensation"),
+    t.SLAVE_NODE: ("slave.force_gain", "slave.preload_ratio", "slave.preload_min_N"),
+}
+"""The gains one tunes on a running drive: each may be set while the graph runs (``ros2 param
+set``), takes effect at the node's next step and is recorded on ``parameter_changes``. Every other
+parameter is read-only."""
+
+PARAMETER_CHANGES_TOPIC = "parameter_changes"
+"""rcl_interfaces/msg/ParameterEvent, stamped with the step a live change first applies to."""
