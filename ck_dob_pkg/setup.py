@@ -11,6 +11,7 @@ setup(
         ('share/ck_dob_pkg', ['package.xml']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='ckdrive maintainers',
     maintainer_email='maintainers@ckdrive.invalid',

@@ -6,14 +6,16 @@
   <description>Plant integrator and cutting-force injector nodes of the CK61250 dual-motor rack drive, with their pure models.</description>
   <maintainer email="maintainers@ckdrive.invalid">ckdrive maintainers</maintainer>
   <license>Apache-2.0</license>
-  <exec_depend>ck_contract</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>
   <build_depend>python3-numba</build_depend>
+  <exec_depend>ck_contract</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-setuptools</exec_depend>
   <test_depend>python3-numba</test_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

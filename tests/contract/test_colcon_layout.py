@@ -72,3 +72,22 @@ def test_installed_nodes_started_by_hand_run_the_scenario(install_base: Path, tm
         assert code == 0, f"{name} exited {code}: {output[-2000:]}"
     assert run_status(bag)["complete"] == "true"
     assert messages_by_topic(bag) == messages_by_topic(reference.bag_path)
+
+
+def test_colcon_test_runs_the_tests_of_every_package(install_base: Path) -> None:
+    """`colcon test` in the workspace runs each package's own tests, and they pass."""
+    work = install_base.parent
+    colcon = str(Path(sys.executable).parent / "colcon")
+    result = subprocess.run(
+        [colcon, "test", "--build-base", str(work / "build"), "--install-base", str(install_base),
+         "--test-result-base", str(work / "results")],
+        cwd=work / "ws", capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    summary = subprocess.run([colcon, "test-result", "--test-result-base", str(work / "results"), "--all"],
+                             capture_output=True, text=True, timeout=60)
+    assert summary.returncode == 0, summary.stdout
+    for pkg in PACKAGES:
+        line = next(x for x in summary.stdout.splitlines() if f"/{pkg}/pytest.xml:" in x)
+        tests = int(line.split(":")[1].split()[0])
+        assert tests >= 1 and "0 errors, 0 failures" in line, line

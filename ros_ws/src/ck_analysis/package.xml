@@ -7,14 +7,22 @@
   <maintainer email="maintainers@ckdrive.invalid">ckdrive maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>ck_contract</exec_depend>
-  <exec_depend>ck_plant_pkg</exec_depend>
   <exec_depend>ck_drive</exec_depend>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>ck_master_ctrl_pkg</exec_depend>
+  <exec_depend>ck_plant_pkg</exec_depend>
+  <exec_depend>ck_slave_force_pkg</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-control-pip</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

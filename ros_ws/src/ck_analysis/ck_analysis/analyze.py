@@ -10,7 +10,7 @@ is left out and the reason goes into ``notes``. Only :class:`CkDriveError` subcl
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,7 +19,7 @@ import numpy as np
 from ck_analysis import iso230_2
 from ck_analysis import metrics as m
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
-from ck_analysis.parameter_changes import describe, read_changes
+from ck_analysis.parameter_changes import Change, describe, read_changes
 from ck_analysis.signals import (
     OPTIONAL_TOPICS,
     RunSignals,
@@ -29,6 +29,7 @@ from ck_analysis.signals import (
     run_params,
     scenario_analysis,
 )
+from ck_contract import params as params_mod
 from ck_contract import topics as t
 from ck_contract.derived import derive
 from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
@@ -326,7 +327,6 @@ def _foreign_run(params_file: str | None) -> tuple[dict[str, str], Params, dict[
     """Identity, parameters and analysis of a bag of the contract's topics recorded without
     ckdrive's metadata (``ros2 bag record``, say): the parameters from ``params_file`` or the
     CK61250 defaults, the scenario their ``run.scenario`` (or ``run.scenario_file``) names."""
-    from ck_contract import params as params_mod
     from ck_contract.scenarios import load_scenario
     from ck_drive.run_spec import resolve_measurements
 
@@ -340,8 +340,9 @@ def _foreign_run(params_file: str | None) -> tuple[dict[str, str], Params, dict[
     return info, params, scenario.get("analysis", {}), note
 
 
-def analyze_data(bag: BagData, path: str, params_file: str | None = None) -> dict[str, Any]:
-    """Analyse a bag already read (see :func:`analyze_bag`)."""
+def analyze_data(bag: BagData, path: str, params_file: str | None = None,
+                 changes: Sequence[Change] = ()) -> dict[str, Any]:
+    """Analyse a bag already read, with the live parameter ``changes`` it recorded (see :func:`analyze_bag`)."""
     notes: list[str] = []
     if "params_yaml" in bag.metadata.get("ckdrive", {}):
         if params_file is not None:
@@ -361,8 +362,7 @@ def analyze_data(bag: BagData, path: str, params_file: str | None = None) -> dic
         "complete": status.get("complete") == "true",
         "stop_reason": status.get("reason", ""),
         "steps": 0,
-        "parameter_changes": describe(read_changes(path, bag.metadata, period_ns(float(params["control.period_s"]))),
-                                      params, float(params["control.period_s"])),
+        "parameter_changes": describe(list(changes), params, float(params["control.period_s"])),
     }
     absent = [name for name in OPTIONAL_TOPICS if find_topic(bag.topics, name) is None]
     if absent:
@@ -403,7 +403,10 @@ def analyze_bag(path: str | Path, params_file: str | None = None) -> dict[str, A
     ``params_file`` (or the CK61250 defaults), which a note says; ``parameter_changes`` lists
     the live changes the run recorded (step, time_s, node, name, old, new).
     """
-    return analyze_data(read_bag(path), str(path), params_file)
+    bag = read_bag(path)
+    period_s = float(bag.metadata.get("ckdrive", {}).get("period_s", 0.0)) or float(
+        params_mod.load(params_file)["control.period_s"])
+    return analyze_data(bag, str(path), params_file, read_changes(path, bag.metadata, period_ns(period_s)))
 
 
 _UNITS = {"_um": "µm", "_ms": "ms", "_s": "s", "_pct": "%", "_kN": "kN"}

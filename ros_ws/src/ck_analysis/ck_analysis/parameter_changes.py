@@ -34,9 +34,9 @@ def changes_to_json(changes: list[Change]) -> str:
 
 
 def read_changes(path: str | Path, metadata: Mapping[str, Mapping[str, str]], period_ns: int) -> list[Change]:
-    """Every live change recorded in bag ``path`` (topic or metadata), in step order."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    """Every live change recorded in bag ``path`` (topic or metadata), in step order. The file is
+    read from its start: a damaged or cut bag gives the changes recorded before the damage."""
+    from mcap.reader import NonSeekingReader
     from mcap_ros2.decoder import DecoderFactory
 
     recorded = metadata.get("ckdrive", {}).get("parameter_changes")
@@ -45,19 +45,20 @@ def read_changes(path: str | Path, metadata: Mapping[str, Mapping[str, str]], pe
     changes: list[Change] = []
     try:
         with open(path, "rb") as f:
-            reader = make_reader(f, decoder_factories=[DecoderFactory()])
-            summary = reader.get_summary()
-            topics = [c.topic for c in (summary.channels.values() if summary else [])
-                      if c.topic.rsplit("/", 1)[-1] == PARAMETER_CHANGES_TOPIC]
-            if not topics:
-                return []
-            for _schema, _channel, message, event in reader.iter_decoded_messages(topics=topics):
+            decode = None
+            for schema, channel, message in NonSeekingReader(f).iter_messages():
+                if channel.topic.rsplit("/", 1)[-1] != PARAMETER_CHANGES_TOPIC or schema is None:
+                    continue
+                decode = decode or DecoderFactory().decoder_for(channel.message_encoding, schema)
+                event = decode(message.data)
                 step = message.log_time // period_ns
                 for p in event.changed_parameters:
                     changes.append(Change(step, event.node.rsplit("/", 1)[-1], p.name,
                                           getattr(p.value, _VALUE_FIELDS[p.value.type])))
-    except (McapError, OSError, KeyError, ValueError) as exc:
-        raise BagError(f"bag {str(path)!r}: its parameter changes cannot be read: {exc}") from None
+    except OSError as exc:
+        raise BagError(f"bag {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+    except Exception:
+        pass
     return sorted(changes, key=lambda c: c.step)
 
 
