@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -152,3 +153,13 @@ def run_by_hand(executable: Callable[[str, str], Path], env: Mapping[str, str], 
             if p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+def printed_domain(launcher: subprocess.Popen[str]) -> int:
+    """The ROS domain a launcher started with ``stderr=PIPE`` prints in its first lines (``domain N``)."""
+    assert launcher.stderr is not None
+    for line in launcher.stderr:
+        match = re.match(r"domain (\d+)", line)
+        if match:
+            return int(match.group(1))
+    raise AssertionError(f"the launcher printed no domain; exit code {launcher.wait()}")

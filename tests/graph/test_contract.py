@@ -4,14 +4,12 @@ holds the torques it computed."""
 
 from __future__ import annotations
 
-import re
-import subprocess
 import time
 from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import WrenchStamped
-from helpers import launched, run_status
+from helpers import launched, printed_domain, run_status
 from mcap.reader import make_reader
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -73,21 +71,11 @@ class HoldPositionMaster:
         self.reference_pub.publish(reference)
 
 
-def domain_from(launcher: subprocess.Popen[str]) -> int:
-    """The domain the launcher prints while it waits for the outside node."""
-    assert launcher.stderr is not None
-    for line in launcher.stderr:
-        match = re.search(r"ROS_DOMAIN_ID=(\d+)", line)
-        if match:
-            return int(match.group(1))
-    raise AssertionError(f"the launcher printed no domain; exit code {launcher.wait()}")
-
-
 def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -> None:
     bag = tmp_path / "outside.mcap"
     with launched(bag, "step", extra=("--external", "master")) as launcher:
         context = Context()
-        rclpy.init(context=context, domain_id=domain_from(launcher))
+        rclpy.init(context=context, domain_id=printed_domain(launcher))
         try:
             master = HoldPositionMaster(context)
             executor = SingleThreadedExecutor(context=context)

@@ -3,14 +3,13 @@ is reported by analyze and replayed by a rerun; bad values and read-only paramet
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import rclpy
-from helpers import launched, messages_by_topic, run_status
+from helpers import launched, messages_by_topic, printed_domain, run_status
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import DescribeParameters, SetParameters
 from rclpy.context import Context
@@ -49,15 +48,6 @@ def set_gain(node: rclpy.node.Node, context: Context, name: str, v: object) -> t
     return response.results[0].successful, response.results[0].reason
 
 
-def domain_of(launcher: subprocess.Popen[str]) -> int:
-    assert launcher.stderr is not None
-    for line in launcher.stderr:
-        match = re.match(r"domain (\d+)", line)
-        if match:
-            return int(match.group(1))
-    raise AssertionError("the launcher printed no domain")
-
-
 def model_topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     return {k: v for k, v in messages_by_topic(path).items() if not k.endswith("parameter_changes")}
 
@@ -67,7 +57,7 @@ def test_a_gain_set_live_is_applied_recorded_reported_and_replayed(tmp_path: Pat
     part = bag.with_name(bag.name + ".part")
     with launched(bag, "reversal_disturbance") as launcher:
         context = Context()
-        rclpy.init(context=context, domain_id=domain_of(launcher))
+        rclpy.init(context=context, domain_id=printed_domain(launcher))
         try:
             node = rclpy.create_node("tuner", context=context)
             described = call(node, context, DescribeParameters, "/ck/master/describe_parameters",
