@@ -3,7 +3,7 @@
 <package format="3">
   <name>ck_analysis</name>
   <version>0.1.0</version>
-  <description>MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report.</description>
+  <description>The ckdrive Python API and CLI; MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report.</description>
   <maintainer email="maintainers@ckdrive.invalid">ckdrive maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>ck_contract</exec_depend>

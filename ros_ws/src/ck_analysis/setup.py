@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='ckdrive maintainers',
     maintainer_email='maintainers@ckdrive.invalid',
-    description='MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report.',
+    description='The ckdrive Python API and CLI; MCAP replay analysis, metrics, ISO 230-2, error budget, design checks, tuners and the paper report.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

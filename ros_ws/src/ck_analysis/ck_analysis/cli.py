@@ -19,50 +19,102 @@ EXIT_FAILED = 1
 EXIT_USAGE = 2
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default: the value, ``off`` for a flag, ``none`` when unset."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if "(default" in text or action.default is argparse.SUPPRESS or (action.nargs == 0 and action.const is None):
+            return text
+        if action.option_strings or action.nargs in ("?", "*"):
+            if isinstance(action, argparse._StoreTrueAction):
+                shown = "off"
+            elif action.default is None or action.default == "" or action.default == []:
+                shown = "none"
+            else:
+                shown = "%(default)s"
+            return f"{text} (default: {shown})"
+        return text
+
+
 def _add_param_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE", help="ROS 2 parameter YAML over the CK61250 defaults")
-    p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], help="override one parameter")
+    p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],
+                   help="override one parameter (repeat for more)")
+
+
+def _json_arg(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--json", metavar="FILE", help=f"also write {what} as JSON (fields: docs/metrics.md)")
 
 
 def _parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="command", required=True)
+    from ck_analysis.table import FORMATS
+    from ck_drive.run_spec import DRIVES, EXECUTORS
+    from ck_drive.version import __version__
 
-    run = sub.add_parser("run", help="run a scenario and record it to one MCAP")
+    ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0], formatter_class=_HelpFormatter)
+    ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, text: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=text, description=text, formatter_class=_HelpFormatter)
+
+    executors = " | ".join(EXECUTORS)
+    run = command("run", "run a scenario and record it to one MCAP")
     run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help=f"one of: {', '.join(SCENARIO_NAMES)}")
-    run.add_argument("--executor", default="direct", help="direct | composed | processes")
-    run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (baseline)")
-    run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own")
-    run.add_argument("--bag", metavar="PATH", help="bag path (default bags/<scenario>_<drive>_<executor>_<time>.mcap)")
+    run.add_argument("--executor", default="direct", help=executors)
+    run.add_argument("--drive", default="dual", help=f"{' | '.join(DRIVES)}: master + slave preload, or the "
+                                                       "single-motor baseline")
+    run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own (replaces SCENARIO)")
+    run.add_argument("--bag", metavar="PATH", help="bag path (default: bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
+    _json_arg(run, "the summary")
     _add_param_args(run)
 
-    an = sub.add_parser("analyze", help="metrics of a recorded run, from the bag alone")
-    an.add_argument("bag")
-    an.add_argument("--json", metavar="FILE")
-    an.add_argument("--plots", metavar="DIR")
+    an = command("analyze", "metrics of a recorded run, from the bag alone")
+    an.add_argument("bag", help="the run's MCAP file")
+    _json_arg(an, "the metrics")
+    an.add_argument("--plots", metavar="DIR", help="write position, error and force figures (PNG) here")
 
-    sub.add_parser("scenarios", help="list the built-in scenarios")
+    command("scenarios", "list the built-in scenarios")
 
-    de = sub.add_parser("design", help="gear strength, stiffness, modes, loop margins, tuners")
-    de.add_argument("--json", metavar="FILE")
-    de.add_argument("--plots", metavar="DIR")
+    co = command("compare", "metrics of two or more bags side by side, and their traces overlaid")
+    co.add_argument("bags", nargs="+", metavar="BAG", help="two or more MCAP files; the first is the reference")
+    _json_arg(co, "the comparison")
+    co.add_argument("--plots", metavar="DIR", help="write the overlaid error, force and preload figures (PNG) here")
+
+    ex = command("export", "one bag as one table: a row per step, units in the column names")
+    ex.add_argument("bag", help="the run's MCAP file")
+    ex.add_argument("--format", default="csv", choices=FORMATS, help="file format")
+    ex.add_argument("--out", metavar="FILE", help="output file (default: the bag's path with .csv or .parquet)")
+    ex.add_argument("--topics", nargs="+", metavar="TOPIC",
+                    help="only these topics, e.g. plant/joint_states master/reference (default: every topic)")
+
+    de = command("design", "gear strength, stiffness, modes, loop margins, tuners")
+    _json_arg(de, "every design quantity")
+    de.add_argument("--plots", metavar="DIR", help="write Bode, mode and tuner figures (PNG) here")
     _add_param_args(de)
 
-    pa = sub.add_parser("paper", help="run every scenario for both drives and write the report")
-    pa.add_argument("--out", default="out/paper", metavar="DIR")
-    pa.add_argument("--executor", default="direct")
-    pa.add_argument("--jobs", type=int, default=2)
-    pa.add_argument("--no-progress", action="store_true")
+    pa = command("paper", "run every scenario for both drives and write report.md, report.html")
+    pa.add_argument("--out", default="out/paper", metavar="DIR", help="report folder")
+    pa.add_argument("--executor", default="direct", help=executors)
+    pa.add_argument("--jobs", type=int, default=2, help="runs in parallel")
+    pa.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    be = sub.add_parser("bench", help="real-time factors of the executors and their messaging floors")
-    be.add_argument("--json", metavar="FILE")
-    be.add_argument("--repeats", type=int, default=3)
-    be.add_argument("--rates", default="1000,2000,4000", help="control rates in Hz")
+    be = command("bench", "real-time factors of the executors and their messaging floors")
+    _json_arg(be, "every measurement")
+    be.add_argument("--repeats", type=int, default=3, help="measurements of each executor and rate")
+    be.add_argument("--rates", default="1000,2000,4000", help="control rates in Hz, comma-separated")
     be.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
-    be.add_argument("--executors", default="direct,composed,processes")
+    be.add_argument("--executors", default=",".join(EXECUTORS), help="executors to measure, comma-separated")
+    be.add_argument("--no-progress", action="store_true", help="no progress bar")
     return ap
+
+
+def _write_json(path: str, document: dict) -> None:
+    from ck_analysis.schema import versioned
+
+    Path(path).write_text(json.dumps(versioned(document), indent=2, sort_keys=True), encoding="utf-8")
 
 
 def _cmd_run(a: argparse.Namespace) -> int:
@@ -80,7 +132,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
           f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, drive {a.drive})")
     print(format_summary(result))
     if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")
+        _write_json(a.json, result)
     return 0
 
 
@@ -90,7 +142,7 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
     result = analyze_bag(a.bag)
     print(format_summary(result))
     if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")
+        _write_json(a.json, result)
     if a.plots:
         Path(a.plots).mkdir(parents=True, exist_ok=True)
         write_plots(a.bag, result, a.plots)
@@ -100,6 +152,27 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
 def _cmd_scenarios(_a: argparse.Namespace) -> int:
     for name in SCENARIO_NAMES:
         print(f"{name:22s} {builtin_scenario(name)['summary']}")
+    return 0
+
+
+def _cmd_compare(a: argparse.Namespace) -> int:
+    from ck_analysis.compare import compare_bags, format_comparison
+
+    comparison = compare_bags(a.bags, a.plots)
+    print(format_comparison(comparison))
+    for path in comparison.get("figures", []):
+        print(f"figure: {path}")
+    if a.json:
+        _write_json(a.json, comparison)
+    return 0
+
+
+def _cmd_export(a: argparse.Namespace) -> int:
+    from ck_analysis.api import export
+
+    out = Path(a.out) if a.out else Path(a.bag).with_suffix(f".{a.format}")
+    path = export(a.bag, out, a.format, a.topics)
+    print(f"{a.format}: {path}")
     return 0
 
 
@@ -121,6 +194,7 @@ def _cmd_paper(a: argparse.Namespace) -> int:
 
     run_paper(Path(a.out), executor=a.executor, jobs=a.jobs, show_progress=not a.no_progress)
     print(f"report: {Path(a.out) / 'report.md'}")
+    print(f"report: {Path(a.out) / 'report.html'}")
     return 0
 
 
@@ -129,16 +203,16 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 
     result = run_bench(
         rates_Hz=[int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
-        executors=a.executors.split(","),
+        executors=a.executors.split(","), show_progress=not a.no_progress,
     )
     print(format_bench(result))
     if a.json:
-        Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")
+        _write_json(a.json, result)
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenarios, "design": _cmd_design,
-            "paper": _cmd_paper, "bench": _cmd_bench}
+COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenarios, "compare": _cmd_compare,
+            "export": _cmd_export, "design": _cmd_design, "paper": _cmd_paper, "bench": _cmd_bench}
 
 
 def one_line(message: str) -> str:

@@ -25,6 +25,8 @@ from ck_contract.errors import BagError
 
 FIGURE_SIZE_IN = (9.0, 4.0)
 DPI = 120
+LIMIT_MARGIN_FRACTION = 0.1
+"""Space left above and below the data of a fitted axis, as a fraction of the data's range."""
 
 
 def _save(fig: Figure, path: Path) -> Path:
@@ -34,6 +36,18 @@ def _save(fig: Figure, path: Path) -> Path:
     except OSError as exc:
         raise BagError(f"cannot write figure {str(path)!r}: {exc}; allowed: a writable folder") from None
     return path
+
+
+def fit_limits(values: np.ndarray, margin_fraction: float = LIMIT_MARGIN_FRACTION) -> tuple[float, float] | None:
+    """Axis limits around the finite ``values``: their range widened by ``margin_fraction`` of it
+    on each side (by 1 when the range is zero); None when no value is finite."""
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    if finite.size == 0:
+        return None
+    low, high = float(finite.min()), float(finite.max())
+    pad = (high - low) * margin_fraction if high > low else max(abs(high), 1.0) * margin_fraction
+    return low - pad, high + pad
 
 
 def _band(ax: Any) -> None:
@@ -112,14 +126,19 @@ def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: P
     """
     fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
     ax = fig.add_subplot()
+    ends_um: list[np.ndarray] = []
     for label, rows in tables.items():
         target_m = np.array([row["target_m"] for row in rows])
         for direction, marker in (("up", "^"), ("down", "v")):
             mean = np.array([row[f"mean_{direction}_m"] for row in rows]) * m.UM_PER_M
             spread = 2.0 * np.array([row[f"std_{direction}_m"] for row in rows]) * m.UM_PER_M
             ax.errorbar(target_m, mean, yerr=spread, marker=marker, capsize=3, lw=0.9, label=f"{label}, {direction}")
+            ends_um += [mean - spread, mean + spread]
     _band(ax)
+    limits = fit_limits(np.concatenate(ends_um)) if ends_um else None
+    if limits is not None:
+        ax.set_ylim(*limits)  # the data's extent: the ±15 µm band shows only where the data reaches it
     ax.set(xlabel="target position (m)", ylabel="mean deviation x̄ (µm), bars ±2 s",
-           title="ISO 230-2 positioning deviations per target")
+           title="ISO 230-2 positioning deviations per target (dotted: ±15 µm)")
     ax.legend(fontsize="small")
     return _save(fig, path)

@@ -12,6 +12,8 @@ the sensitivity (:mod:`ck_analysis.sensitivity`), draws the cross-run figures an
   error budget; per such scenario dual against single; the ISO 230-2 deviations per target;
   error shares; sensitivity curves;
 - ``DIR/report.md``: the paper's tables beside ours (:mod:`ck_analysis.paper_report`);
+- ``DIR/report.html``: the same report as one self-contained page, figures embedded
+  (:mod:`ck_analysis.html_report`);
 - ``DIR/results.json``: every number, per run (scenario and drive), the sensitivity, the tables.
 """
 
@@ -37,7 +39,9 @@ from ck_analysis.analyze import analyze_data
 from ck_analysis.bag import read_bag
 from ck_analysis.budget import first_mode_Hz, run_budget
 from ck_analysis.figures import comparison_figure, iso230_2_figure, run_figures, sensitivity_figure, shares_figure
-from ck_analysis.paper_report import PAPER_SHARES_PCT, build_tables, render_report
+from ck_analysis.html_report import render_html
+from ck_analysis.paper_report import PAPER_SHARES_PCT, REPORT_TITLE, build_tables, render_report
+from ck_analysis.schema import versioned
 from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
@@ -254,6 +258,8 @@ def run_paper(
     results["tables"] = [{"title": t.title, "records": t.records} for t in tables]
     results["wall_s"] = time.monotonic() - start_s
     results = _json_safe(results)
-    _write(out_dir / "report.md", render_report(results, tables, figures))
-    _write(out_dir / "results.json", json.dumps(results, indent=2, allow_nan=False))
+    report = render_report(results, tables, figures)
+    _write(out_dir / "report.md", report)
+    _write(out_dir / "report.html", render_html(report, out_dir, REPORT_TITLE))
+    _write(out_dir / "results.json", json.dumps(versioned(results), indent=2, allow_nan=False))
     return results

@@ -87,6 +87,7 @@ class Table:
         return "\n".join(lines)
 
 
+REPORT_TITLE = "The paper's experiments, reproduced from recorded runs"
 NOT_MADE = "Not in this report: its run was not made."
 
 
@@ -365,7 +366,7 @@ def differences(results: Mapping[str, Any]) -> list[str]:
 def render_report(results: Mapping[str, Any], tables: Sequence[Table], figures: Sequence[str]) -> str:
     """The whole report.md: how it was made, each table, where we differ, the figures, the runs."""
     lines = [
-        "# The paper's experiments, reproduced from recorded runs",
+        f"# {REPORT_TITLE}",
         "",
         f"Made by `ckdrive paper` (executor `{results.get('executor', '')}`, {results.get('jobs', '')} jobs) in "
         f"{fmt(lookup(results, ('wall_s',)))} s: every scenario on the dual drive and on the single-motor baseline, "

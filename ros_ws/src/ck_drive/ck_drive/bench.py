@@ -38,6 +38,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from ck_contract.errors import CkDriveError
 from ck_drive.progress import Progress
 
@@ -172,8 +174,10 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     }
 
 
-def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: list[str]) -> dict[str, Any]:
-    """Measure every executor at every rate ``repeats`` times, each with its floor.
+def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: list[str],
+              show_progress: bool = False) -> dict[str, Any]:
+    """Measure every executor at every rate ``repeats`` times, each with its floor; with
+    ``show_progress``, a bar over the measurements on stderr names the one going on.
 
     Returns ``machine`` (CPUs, load), ``config``, every single measurement in ``runs`` and, per
     executor and rate, ``results``: the min/median/max of each number for the run (``model``) and
@@ -190,16 +194,28 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
                            "repeats >= 1, duration > 0, one or more rates > 0")
     runs: list[dict[str, Any]] = []
     results: list[dict[str, Any]] = []
-    for executor in executors:
-        for rate_Hz in rates_Hz:
-            by_variant = {variant: [_measure_in_child(executor, variant, rate_Hz, duration_s) for _ in range(repeats)]
-                          for variant in VARIANTS}
-            runs += by_variant["model"] + by_variant["floor"]
-            summary = {variant: _summary(measured) for variant, measured in by_variant.items()}
-            results.append({
-                "executor": executor, "rate_Hz": rate_Hz, "substeps": substeps_for(rate_Hz), **summary,
-                "floor_ratio": summary["model"]["us_per_step"]["min"] / summary["floor"]["us_per_step"]["min"],
-            })
+    bar = tqdm(total=len(executors) * len(rates_Hz) * len(VARIANTS) * repeats, unit="run", desc="ckdrive bench",
+               file=sys.stderr, disable=not show_progress, leave=False)
+
+    def measured(executor: str, variant: str, rate_Hz: int) -> dict[str, Any]:
+        bar.set_postfix_str(f"{executor} {variant} {rate_Hz} Hz")
+        result = _measure_in_child(executor, variant, rate_Hz, duration_s)
+        bar.update()
+        return result
+
+    try:
+        for executor in executors:
+            for rate_Hz in rates_Hz:
+                by_variant = {variant: [measured(executor, variant, rate_Hz) for _ in range(repeats)]
+                              for variant in VARIANTS}
+                runs += by_variant["model"] + by_variant["floor"]
+                summary = {variant: _summary(of_variant) for variant, of_variant in by_variant.items()}
+                results.append({
+                    "executor": executor, "rate_Hz": rate_Hz, "substeps": substeps_for(rate_Hz), **summary,
+                    "floor_ratio": summary["model"]["us_per_step"]["min"] / summary["floor"]["us_per_step"]["min"],
+                })
+    finally:
+        bar.close()
     return {
         "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": sys.version.split()[0]},
         "config": {"scenario": SCENARIO, "duration_s": duration_s, "repeats": repeats, "rates_Hz": list(rates_Hz),

@@ -170,15 +170,21 @@ def drain(executor: EventsExecutor, recorder: RecorderNode, quiet_s: float = 0.3
             last, last_change = total, time.monotonic()
 
 
-def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
-    """The five model nodes of the graph."""
+def model_node_classes() -> dict[str, type[LockstepNode]]:
+    """The node class of each of the five model roles, in start order."""
     from ck_dob_pkg.dob_node import DobNode
     from ck_master_ctrl_pkg.master_node import MasterNode
     from ck_plant_pkg.injector_node import InjectorNode
     from ck_plant_pkg.plant_node import PlantNode
     from ck_slave_force_pkg.slave_node import SlaveNode
 
-    return [cls(**node_kwargs) for cls in (PlantNode, InjectorNode, DobNode, MasterNode, SlaveNode)]
+    return {t.PLANT_NODE: PlantNode, t.INJECTOR_NODE: InjectorNode, t.DOB_NODE: DobNode, t.MASTER_NODE: MasterNode,
+            t.SLAVE_NODE: SlaveNode}
+
+
+def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
+    """The five model nodes of the graph."""
+    return [cls(**node_kwargs) for cls in model_node_classes().values()]
 
 
 @interrupts_raise()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,6 +11,7 @@ from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import BagWriter
 from ck_drive.progress import Progress
 from ck_drive.run_spec import RunSpec
+from ck_drive.user_nodes import NodeClasses, check_node_classes, describe, node_factory
 
 
 @dataclass(frozen=True)
@@ -38,27 +40,36 @@ class RunFailed(CkDriveError):
         self.outcome = outcome
 
 
-def _executor(name: str):
+def _executor(name: str, nodes: NodeClasses | None):
     if name == "direct":
         from ck_drive.direct import run_direct
 
         return run_direct
     from ck_drive import graph
 
+    if nodes:
+        return functools.partial(graph.run_composed, make_nodes=node_factory(nodes))
     return graph.run_composed if name == "composed" else graph.run_processes
 
 
-def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
+def execute(spec: RunSpec, show_progress: bool = True, nodes: NodeClasses | None = None) -> RunOutcome:
     """Run ``spec``; the bag is closed (summary, footer, ``run_status`` metadata) in every case.
+
+    ``nodes`` (role -> class, ``composed`` only: :mod:`ck_drive.user_nodes`) puts classes of
+    the caller's own in place of model nodes; the bag's metadata ``ckdrive.user_nodes`` names them.
 
     A failure (node fault, timeout, divergence, trip, interrupt) ends the run; the bag keeps every
     step recorded before it and says why it is incomplete, and :class:`RunFailed` is raised
     after the bag is closed, so the caller reports it and exits non-zero.
     """
-    run = _executor(spec.executor)
+    check_node_classes(nodes or {}, spec.executor)
+    run = _executor(spec.executor, nodes)
+    metadata = spec.metadata
+    if nodes:
+        metadata = {**metadata, "ckdrive": {**metadata.get("ckdrive", {}), "user_nodes": describe(nodes)}}
     period_s = float(spec.params["control.period_s"])
     progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
-    writer = BagWriter(spec.bag_path, metadata=spec.metadata)
+    writer = BagWriter(spec.bag_path, metadata=metadata)
     start = time.monotonic()
     steps = 0
     failure: BaseException | None = None

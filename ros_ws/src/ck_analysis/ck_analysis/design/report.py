@@ -31,6 +31,7 @@ from ck_analysis.design.tuning import (
     speed_crossover_fraction_of,
     tune,
 )
+from ck_analysis.schema import versioned
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
@@ -207,7 +208,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         result["tuning"] = _tuning(p)
     if plots_dir is not None:
         result["plots"] = _write_plots(p, loops, ident, Path(plots_dir))
-    out = _json(result)
+    out = versioned(_json(result))
     if json_path is not None:
         Path(json_path).write_text(json.dumps(out, indent=2), encoding="utf-8")
     return out

@@ -1,0 +1,191 @@
+"""The Python API of ckdrive (``import ckdrive``): what the command line does, as functions.
+
+- :func:`run`: run a scenario on a drive and an executor, record it, analyse it; a :class:`RunResult`.
+- :func:`analyze`: the metrics and the signals of a recorded bag; an :class:`Analysis`.
+- :func:`design`: the design checks of a parameter set (gear strength, modes, loop margins).
+- :func:`compare`, :func:`export`: several bags side by side; one bag as a CSV or Parquet table.
+- ``run(..., executor="composed", nodes={"master": MyMaster})``: a node class of your own in
+  place of one of the model nodes (:mod:`ck_drive.user_nodes`).
+
+Every input is checked before a node starts; a bad one raises a
+:class:`~ck_contract.errors.CkDriveError` subclass whose message names it (the CLI prints that
+message as its one-line error). docs/api.md shows each function at work.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ck_analysis import metrics as m
+from ck_analysis.analyze import analyze_data, format_summary, write_plots
+from ck_analysis.bag import BagData, read_bag
+from ck_analysis.signals import RunSignals, extract_signals, run_params
+from ck_analysis.table import Table, bag_table
+from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_drive.user_nodes import NodeClasses
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """The analysis of one bag.
+
+    ``metrics``: what :func:`ck_analysis.analyze.analyze_bag` returns (identity, one dict of
+    floats per metric group, ``notes``; docs/metrics.md). ``signals``: the run's named signals
+    as numpy arrays on common steps, SI units in their names (``time_s``, ``reference_m``,
+    ``carriage_m`` …).
+    """
+
+    metrics: dict[str, Any]
+    signals: RunSignals
+    bag: BagData = field(repr=False)
+
+    def metric(self, name: str) -> float:
+        """One metric by ``group.metric`` (``tracking.max_abs_error_um``); KeyError naming what
+        the analysis holds when it has no such metric."""
+        group, _, metric = name.partition(".")
+        values = self.metrics.get(group)
+        if not isinstance(values, Mapping) or metric not in values:
+            held = sorted(f"{g}.{k}" for g, v in self.metrics.items() if isinstance(v, Mapping) for k in v)
+            raise KeyError(f"no metric {name!r} in this analysis; it holds: {', '.join(held) or 'none'}")
+        return float(values[metric])
+
+    @property
+    def positioning_error_m(self) -> np.ndarray:
+        """Tool position minus reference at every step (m): the error every tracking metric uses."""
+        s = self.signals
+        return m.positioning_error_m(m.tool_position_m(s.carriage_m, s.elastic_m), s.reference_m)
+
+    def table(self, topics: Sequence[str] | None = None) -> Table:
+        """Every recorded value, one row per step, units in the column names (:mod:`ck_analysis.table`)."""
+        return bag_table(self.bag, topics)
+
+    def summary(self) -> str:
+        """The text summary ``ckdrive analyze`` prints."""
+        return format_summary(self.metrics)
+
+    def plots(self, plots_dir: str | Path) -> list[Path]:
+        """Write the position, error and force figures of ``ckdrive analyze --plots``; their paths."""
+        return write_plots(self.bag, self.metrics, plots_dir)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What :func:`run` did: the bag (``None`` when not kept), whether the run completed and why
+    not, its steps and times, and the analysis of what it recorded."""
+
+    bag_path: Path | None
+    complete: bool
+    reason: str
+    steps: int
+    n_steps: int
+    wall_s: float
+    sim_s: float
+    analysis: Analysis
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """The summary metrics (:attr:`Analysis.metrics`)."""
+        return self.analysis.metrics
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+
+def _analysis(bag: BagData, path: str) -> Analysis:
+    return Analysis(analyze_data(bag, path), extract_signals(bag, float(run_params(bag)["control.period_s"])), bag)
+
+
+def analyze(bag: str | Path) -> Analysis:
+    """Analyse the MCAP file ``bag`` (a cut or damaged bag up to its last complete step).
+    Raises :class:`~ck_contract.errors.BagError` for a file that is no readable bag."""
+    return _analysis(read_bag(bag), str(bag))
+
+
+def run(
+    scenario: str = DEFAULT_SCENARIO,
+    *,
+    scenario_file: str | Path | None = None,
+    drive: str = "dual",
+    executor: str = "direct",
+    params_file: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    bag: str | Path | None = None,
+    nodes: NodeClasses | None = None,
+    progress: bool = False,
+    check: bool = False,
+) -> RunResult:
+    """Run ``scenario`` (a built-in name, or the JSON ``scenario_file``) and analyse its bag.
+
+    ``drive``: ``dual`` or ``single`` (the baseline); ``executor``: ``direct``, ``composed`` or
+    ``processes``; ``params_file`` (ROS 2 parameter YAML) and ``overrides`` (name -> value) go
+    over the CK61250 defaults in that order. ``bag``: where to record (a new ``.mcap`` path in an
+    existing folder); ``None`` records to a temporary file that is removed once analysed.
+    ``nodes``: role -> a node class of your own (``composed`` only, :mod:`ck_drive.user_nodes`).
+    A run that stops early (a protection trip, a failing node) returns with ``complete`` False
+    and its ``reason``, analysed up to its last complete step; with ``check`` it raises
+    :class:`~ck_drive.runner.RunFailed` instead. Bad input raises a CkDriveError naming it.
+    """
+    from ck_drive.run_spec import prepare
+    from ck_drive.runner import RunFailed, execute
+    from ck_drive.user_nodes import check_node_classes
+
+    check_node_classes(nodes or {}, executor)
+    with tempfile.TemporaryDirectory(prefix="ckdrive-run-") as tmp:
+        path = Path(bag) if bag is not None else Path(tmp) / "run.mcap"
+        spec = prepare(scenario, drive=drive, executor=executor,
+                       params_file=None if params_file is None else str(params_file), overrides=overrides,
+                       scenario_file="" if scenario_file is None else str(scenario_file), bag_path=path)
+        try:
+            outcome = execute(spec, show_progress=progress, nodes=nodes)
+        except RunFailed as exc:
+            if check or isinstance(exc.__cause__, KeyboardInterrupt):
+                raise
+            outcome = exc.outcome
+        analysis = _analysis(read_bag(path), str(path) if bag is not None else "")
+    return RunResult(path if bag is not None else None, outcome.complete, outcome.reason, outcome.steps,
+                     outcome.n_steps, outcome.wall_s, outcome.sim_s, analysis)
+
+
+def design(
+    params_file: str | Path | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    *,
+    plots_dir: str | Path | None = None,
+    tune_gains: bool = True,
+) -> dict[str, Any]:
+    """The design checks ``ckdrive design`` reports, of the defaults with ``params_file`` and
+    ``overrides`` over them: margins, modes, gear strength, stability, and (``tune_gains``, about
+    20 s) the tuner's gains; figures into ``plots_dir``. Keys: docs/metrics.md § Design quantities."""
+    from ck_analysis.design.report import run_design
+    from ck_contract import params
+
+    p = params.load(None if params_file is None else str(params_file), overrides)
+    if plots_dir is not None:
+        Path(plots_dir).mkdir(parents=True, exist_ok=True)
+    return run_design(p, plots_dir=plots_dir, tune_gains=tune_gains)
+
+
+def compare(bags: Sequence[str | Path], plots_dir: str | Path | None = None) -> dict[str, Any]:
+    """The metrics of two or more bags side by side with differences from the first, and with
+    ``plots_dir`` the error, force and preload traces overlaid (:mod:`ck_analysis.compare`)."""
+    from ck_analysis.compare import compare_bags
+
+    return compare_bags(bags, plots_dir)
+
+
+def export(bag: str | Path, path: str | Path, fmt: str = "csv", topics: Sequence[str] | None = None) -> Path:
+    """Write the table of ``bag`` (:meth:`Analysis.table`) to ``path`` as ``csv`` or ``parquet``."""
+    return bag_table(read_bag(bag), topics).write(path, fmt)
+
+
+def scenarios() -> dict[str, str]:
+    """The built-in scenarios: name -> one-line summary."""
+    return {name: str(builtin_scenario(name)["summary"]) for name in SCENARIO_NAMES}

@@ -1,0 +1,145 @@
+"""``ckdrive compare``: the metrics of several recorded runs side by side, and their traces overlaid.
+
+Every metric of :func:`ck_analysis.analyze.analyze_bag` is taken as it comes: each entry of the
+analysis that is a group of numbers (``tracking``, ``protection`` …) gives one row per metric,
+named ``group.metric``, so a group the analysis gains later is compared with no change here.
+A row's ``differences`` are each run's value minus the first run's (``None`` where either lacks
+the metric). The figures overlay, for every run, the positioning error, the mesh forces and the
+measured and commanded preload against time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ck_analysis import metrics as m
+from ck_analysis.analyze import analyze_data
+from ck_analysis.bag import BagData, read_bag
+from ck_analysis.schema import versioned
+from ck_analysis.signals import RunSignals, extract_signals, run_params
+from ck_contract.errors import BagError, ParameterError
+
+IDENTITY = ("bag", "scenario", "drive", "executor", "complete", "steps")
+
+
+def metric_rows(result: Mapping[str, Any]) -> dict[str, float]:
+    """``group.metric`` -> value of every numeric metric in one analysis result."""
+    rows: dict[str, float] = {}
+    for group, values in result.items():
+        if isinstance(values, Mapping) and values and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values.values()
+        ):
+            rows.update({f"{group}.{name}": float(v) for name, v in values.items()})
+    return rows
+
+
+def labels_of(paths: Sequence[str | Path]) -> list[str]:
+    """A short label per bag: its file stem, with its position added where stems repeat."""
+    stems = [Path(p).stem for p in paths]
+    return [s if stems.count(s) == 1 else f"{s} ({n + 1})" for n, s in enumerate(stems)]
+
+
+def _difference(value: float | None, first: float | None) -> float | None:
+    return None if value is None or first is None else value - first
+
+
+def compare_results(results: Sequence[Mapping[str, Any]], labels: Sequence[str]) -> dict[str, Any]:
+    """The comparison of analysis ``results`` (first = reference): runs, and per metric the
+    values and the differences from the first run, metrics in the order they first appear."""
+    per_run = [metric_rows(r) for r in results]
+    names = list(dict.fromkeys(name for rows in per_run for name in rows))
+    metrics: dict[str, dict[str, list[float | None]]] = {}
+    for name in names:
+        values = [rows.get(name) for rows in per_run]
+        metrics[name] = {"values": values, "differences": [_difference(v, values[0]) for v in values]}
+    return versioned({
+        "runs": [{"label": label, **{key: r.get(key) for key in IDENTITY}, "notes": list(r.get("notes", []))}
+                 for label, r in zip(labels, results, strict=True)],
+        "metrics": metrics,
+    })
+
+
+def _cell(value: float | None) -> str:
+    return "—" if value is None or not math.isfinite(value) else f"{value + 0.0:.4g}"  # + 0.0: no "-0"
+
+
+def format_comparison(comparison: Mapping[str, Any]) -> str:
+    """A text table: one row per metric, each run's value, then each later run's difference (Δ)."""
+    labels = [run["label"] for run in comparison["runs"]]
+    header = ["metric", *labels, *(f"Δ {label}" for label in labels[1:])]
+    rows = [[name, *map(_cell, row["values"]), *map(_cell, row["differences"][1:])]
+            for name, row in comparison["metrics"].items()]
+    widths = [max(len(line[i]) for line in [header, *rows]) for i in range(len(header))]
+    lines = [f"run {n + 1}: {run['label']} = {run['bag']} ({run['scenario']}, {run['drive']} drive, "
+             f"{run['steps']} steps{'' if run['complete'] else ', INCOMPLETE'})"
+             for n, run in enumerate(comparison["runs"])]
+    lines.append("Δ: the run's value minus run 1's.")
+    lines += ["  ".join(cell.ljust(widths[0]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(line))
+              for line in [header, *rows]]
+    return "\n".join(lines)
+
+
+def _signals(bag: BagData) -> RunSignals:
+    return extract_signals(bag, float(run_params(bag)["control.period_s"]))
+
+
+def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> list[Path]:
+    """``compare_error.png`` (positioning error, µm), ``compare_forces.png`` (master and slave mesh
+    force, kN) and ``compare_preload.png`` (measured and commanded preload, kN), every run overlaid."""
+    from matplotlib.figure import Figure
+
+    from ck_analysis.figures import FIGURE_SIZE_IN, _band, _save
+
+    def axis(title: str, ylabel: str) -> tuple[Figure, Any]:
+        fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+        ax = fig.add_subplot()
+        ax.set(xlabel="time (s)", ylabel=ylabel, title=title)
+        return fig, ax
+
+    error_fig, error_ax = axis("Positioning error x_tool − x_ref, ±15 µm band", "error (µm)")
+    force_fig, force_ax = axis("Rack contact forces on the carriage (+x)", "force (kN)")
+    preload_fig, preload_ax = axis("Preload: measured (solid) and commanded (dashed)", "preload (kN)")
+    for label, s in signals.items():
+        error_m = m.positioning_error_m(m.tool_position_m(s.carriage_m, s.elastic_m), s.reference_m)
+        line, = error_ax.plot(s.time_s, error_m * m.UM_PER_M, lw=0.9, label=label)
+        colour = line.get_color()
+        for name, force, style in (("master", s.master_mesh_force_N, "-"), ("slave", s.slave_mesh_force_N, "--")):
+            if force is not None:
+                force_ax.plot(s.time_s, force * m.KN_PER_N, style, color=colour, lw=0.9, label=f"{label}, {name}")
+        if s.slave_mesh_force_N is not None:
+            preload_ax.plot(s.time_s, m.measured_preload_N(s.slave_mesh_force_N) * m.KN_PER_N, color=colour,
+                            lw=0.9, label=f"{label}, measured")
+        if s.preload_command_N is not None:
+            preload_ax.plot(s.time_s, s.preload_command_N * m.KN_PER_N, "--", color=colour, lw=0.9,
+                            label=f"{label}, commanded")
+    _band(error_ax)
+    paths = []
+    for name, fig, ax in (("error", error_fig, error_ax), ("forces", force_fig, force_ax),
+                          ("preload", preload_fig, preload_ax)):
+        if ax.lines:
+            ax.legend(fontsize="small")
+        paths.append(_save(fig, plots_dir / f"compare_{name}.png"))
+    return paths
+
+
+def compare_bags(paths: Sequence[str | Path], plots_dir: str | Path | None = None) -> dict[str, Any]:
+    """Analyse every bag of ``paths`` (two or more) and compare them (:func:`compare_results`);
+    with ``plots_dir``, also write the overlay figures there (their paths under ``figures``).
+    Raises :class:`ParameterError` for fewer than two bags, :class:`BagError` for a bag that
+    cannot be read."""
+    if len(paths) < 2:
+        raise ParameterError(f"compare needs two or more bags; got {len(paths)}")
+    labels = labels_of(paths)
+    bags = [read_bag(p) for p in paths]
+    comparison = compare_results([analyze_data(bag, str(p)) for bag, p in zip(bags, paths, strict=True)], labels)
+    if plots_dir is not None:
+        signals = {label: _signals(bag) for label, bag in zip(labels, bags, strict=True)}
+        empty = [label for label, s in signals.items() if s.steps == 0]
+        if empty:
+            raise BagError(f"bag {empty[0]!r} holds no complete control step to plot")
+        comparison["figures"] = [str(p) for p in comparison_figures(signals, Path(plots_dir))]
+    return comparison
+

@@ -1,0 +1,21 @@
+"""ckdrive from Python: ``import ckdrive``, then ``ckdrive.run("step")``. See docs/api.md.
+
+:func:`run` a scenario and get a :class:`RunResult`; :func:`analyze` a bag into an
+:class:`Analysis` (metrics, signals, a table with units in the column names); :func:`design`
+checks; :func:`compare` bags; :func:`export` one as CSV or Parquet. A node of your own replaces
+one of ours in ``run(..., executor="composed", nodes={"master": MyMaster})``: subclass
+:class:`LockstepNode` (``ck_contract.wiring`` lists each role's inputs and outputs).
+"""
+
+from ck_analysis.api import Analysis, RunResult, analyze, compare, design, export, run, scenarios
+from ck_analysis.compare import format_comparison
+from ck_analysis.table import Table
+from ck_contract.errors import CkDriveError
+from ck_contract.lockstep_node import LockstepNode, NodeFailure
+from ck_drive.runner import RunFailed
+from ck_drive.version import __version__
+
+__all__ = [
+    "Analysis", "CkDriveError", "LockstepNode", "NodeFailure", "RunFailed", "RunResult", "Table", "__version__",
+    "analyze", "compare", "design", "export", "format_comparison", "run", "scenarios",
+]

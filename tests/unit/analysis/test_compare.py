@@ -1,0 +1,53 @@
+"""ckdrive compare: every metric group the analysis returns, side by side, differences from the first run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+import ckdrive
+from ck_analysis.compare import compare_results, format_comparison, metric_rows
+from ck_contract.errors import ParameterError
+
+
+def _result(bag: str, **groups: dict[str, float]) -> dict:
+    return {"bag": bag, "scenario": "step", "drive": "dual", "executor": "direct", "complete": True, "steps": 5,
+            "notes": [], "iso230_2_targets": [{"target_m": 0.1}], **groups}
+
+
+def test_every_numeric_group_is_compared_whatever_its_name():
+    a = _result("a.mcap", tracking={"max_abs_error_um": 3.0}, contact={"min_flank_force_kN": 1.5})
+    b = _result("b.mcap", tracking={"max_abs_error_um": 5.0, "rms_error_um": 1.0})
+    assert metric_rows(a) == {"tracking.max_abs_error_um": 3.0, "contact.min_flank_force_kN": 1.5}
+    comparison = compare_results([a, b], ["a", "b"])
+    assert comparison["schema_version"] == 1
+    assert comparison["metrics"] == {
+        "tracking.max_abs_error_um": {"values": [3.0, 5.0], "differences": [0.0, 2.0]},
+        "contact.min_flank_force_kN": {"values": [1.5, None], "differences": [0.0, None]},
+        "tracking.rms_error_um": {"values": [None, 1.0], "differences": [None, None]},
+    }
+    text = format_comparison(comparison)
+    assert "Δ b" in text and "contact.min_flank_force_kN" in text
+
+
+def test_two_runs_compared_with_overlaid_figures(tmp_path: Path):
+    bags = []
+    for drive in ("dual", "single"):
+        bags.append(tmp_path / f"{drive}.mcap")
+        ckdrive.run("step", drive=drive, bag=bags[-1], check=True)
+    comparison = ckdrive.compare(bags, plots_dir=tmp_path / "plots")
+    dual, single = (ckdrive.analyze(b).metrics for b in bags)
+    row = comparison["metrics"]["tracking.rms_error_um"]
+    assert row["values"] == [dual["tracking"]["rms_error_um"], single["tracking"]["rms_error_um"]]
+    assert row["differences"][1] == single["tracking"]["rms_error_um"] - dual["tracking"]["rms_error_um"]
+    assert comparison["metrics"]["preload.mean_kN"]["values"][1] is None  # the baseline has no preload
+    assert [r["drive"] for r in comparison["runs"]] == ["dual", "single"]
+    names = sorted(Path(p).name for p in comparison["figures"])
+    assert names == ["compare_error.png", "compare_forces.png", "compare_preload.png"]
+    assert all(Path(p).read_bytes().startswith(b"\x89PNG") for p in comparison["figures"])
+
+
+def test_one_bag_is_refused():
+    with pytest.raises(ParameterError, match="two or more bags; got 1"):
+        ckdrive.compare(["a.mcap"])
