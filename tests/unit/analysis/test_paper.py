@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -126,6 +127,11 @@ def test_small_run_writes_bags_figures_report_and_results(tmp_path: Path):
     assert json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["runs"].keys() == results["runs"].keys()
     report = (tmp_path / "report.md").read_text(encoding="utf-8")
     assert "### Table 7:" in report and "| step_dual | step | dual |" in report
+    page = (tmp_path / "report.html").read_text(encoding="utf-8")
+    shown = re.findall(r"!\[[^]]*\]\(([^)]+)\)", report)
+    assert shown and page.count('src="data:image/png;base64,') == len(shown) and 'src="figures/' not in page
+    assert "<h3>Table 7:" in page
+    assert json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["schema_version"] == 1
 
 
 @pytest.mark.parametrize(("kwargs", "error"), [({"executor": "ros"}, ParameterError), ({"jobs": 0}, ParameterError),

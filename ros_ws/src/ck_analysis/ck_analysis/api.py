@@ -77,7 +77,8 @@ class Analysis:
 @dataclass(frozen=True)
 class RunResult:
     """What :func:`run` did: the bag (``None`` when not kept), whether the run completed and why
-    not, its steps and times, and the analysis of what it recorded."""
+    not, the complete steps it recorded (of ``n_steps``), its wall time and the simulated time of
+    those steps (s), and the analysis of what it recorded."""
 
     bag_path: Path | None
     complete: bool
@@ -138,7 +139,7 @@ def run(
     from ck_drive.user_nodes import check_node_classes
 
     check_node_classes(nodes or {}, executor)
-    with tempfile.TemporaryDirectory(prefix="ckdrive-run-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="ckdrive-api-") as tmp:
         path = Path(bag) if bag is not None else Path(tmp) / "run.mcap"
         spec = prepare(scenario, drive=drive, executor=executor,
                        params_file=None if params_file is None else str(params_file), overrides=overrides,
@@ -150,8 +151,9 @@ def run(
                 raise
             outcome = exc.outcome
         analysis = _analysis(read_bag(path), str(path) if bag is not None else "")
-    return RunResult(path if bag is not None else None, outcome.complete, outcome.reason, outcome.steps,
-                     outcome.n_steps, outcome.wall_s, outcome.sim_s, analysis)
+    steps = int(analysis.metrics["steps"])  # the complete steps the bag holds, also after a failure
+    return RunResult(path if bag is not None else None, outcome.complete, outcome.reason, steps, outcome.n_steps,
+                     outcome.wall_s, steps * float(spec.params["control.period_s"]), analysis)
 
 
 def design(

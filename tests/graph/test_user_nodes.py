@@ -1,0 +1,76 @@
+"""A node class of the user's own in place of a model node, in the composed executor (ckdrive.run(nodes=...))."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import ckdrive
+from ck_analysis.bag import read_bag
+from ck_contract import topics as t
+from ck_contract.errors import ParameterError
+from ck_master_ctrl_pkg.master_node import MasterNode
+
+
+class SameMaster(MasterNode):
+    """Our master under another name: the run must not change by a bit."""
+
+
+class BrokenMaster(MasterNode):
+    """Our master until step 20, where it divides by zero."""
+
+    def compute(self, k: int, inputs: dict[str, Any]) -> None:
+        if k == 20:
+            _ = 1 / 0
+        super().compute(k, inputs)
+
+
+class MisnamedMaster(ckdrive.LockstepNode):
+    """Names itself after another role."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(t.SLAVE_NODE, **node_kwargs)
+
+
+def test_a_user_class_runs_in_place_of_ours_and_the_bag_names_it(tmp_path: Path):
+    direct = ckdrive.run("step", bag=tmp_path / "direct.mcap", check=True)
+    user = ckdrive.run("step", executor="composed", nodes={"master": SameMaster}, bag=tmp_path / "user.mcap",
+                       check=True)
+    assert user.complete and user.steps == direct.steps == 500
+    for name in ("carriage_m", "scale_m", "reference_m", "master_mesh_force_N", "slave_mesh_force_N"):
+        assert np.array_equal(getattr(user.analysis.signals, name), getattr(direct.analysis.signals, name)), name
+    recorded = read_bag(user.bag_path).metadata["ckdrive"]
+    assert recorded["user_nodes"] == f"master={SameMaster.__module__}.SameMaster"
+    assert "user_nodes" not in read_bag(direct.bag_path).metadata["ckdrive"]
+
+
+def test_a_user_node_that_raises_stops_the_run_naming_it(tmp_path: Path):
+    bag = tmp_path / "broken.mcap"
+    with pytest.raises(ckdrive.RunFailed, match=r"node 'master' failed: .*BrokenMaster\.compute raised at step 20: "
+                                                r"ZeroDivisionError"):
+        ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster}, bag=bag, check=True)
+    status = read_bag(bag).metadata["run_status"]
+    assert status["complete"] == "false" and "BrokenMaster" in status["reason"]
+    result = ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster})
+    assert not result.complete and result.steps < 500 and result.bag_path is None
+    assert "ZeroDivisionError" in result.reason
+
+
+def test_a_user_node_naming_another_role_stops_the_run(tmp_path: Path):
+    with pytest.raises(ckdrive.RunFailed, match=r"MisnamedMaster names itself 'slave'; allowed: 'master'"):
+        ckdrive.run("step", executor="composed", nodes={"master": MisnamedMaster}, check=True)
+
+
+@pytest.mark.parametrize(("executor", "nodes", "message"), [
+    ("direct", {"master": SameMaster}, "executor 'direct'; allowed: executor 'composed'"),
+    ("composed", {"spindle": SameMaster}, "node role 'spindle'; allowed: plant, injector, dob, master, slave"),
+    ("composed", {"master": object}, "node for role 'master' = <class 'object'>; allowed: a subclass"),
+])
+def test_bad_node_mappings_are_refused_before_anything_starts(tmp_path: Path, executor, nodes, message):
+    bag = tmp_path / "never.mcap"
+    with pytest.raises(ParameterError, match=message):
+        ckdrive.run("step", executor=executor, nodes=nodes, bag=bag)
+    assert list(tmp_path.iterdir()) == []

@@ -1,0 +1,85 @@
+"""The Python API (``import ckdrive``) does what the CLI does, and says what went wrong the same way."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ckdrive
+from ck_analysis import metrics as m
+from ck_analysis.bag import read_bag
+from ck_analysis.signals import run_params
+from ck_contract.errors import ParameterError, ScenarioError
+from ck_contract.scenarios import SCENARIO_NAMES
+
+
+def _run_dirs() -> set[str]:
+    return {p.name for p in Path(tempfile.gettempdir()).glob("ckdrive-api-*")}
+
+
+def test_a_run_without_a_bag_is_analysed_and_leaves_no_file():
+    before = _run_dirs()
+    result = ckdrive.run("step")
+    assert result.complete and result.reason == "" and result.steps == result.n_steps == 500
+    assert result.bag_path is None and result.metrics["bag"] == ""
+    assert result.sim_s == pytest.approx(0.5) and result.real_time_factor > 0
+    assert _run_dirs() <= before  # its temporary folder is gone
+    error_um = np.max(np.abs(result.analysis.positioning_error_m)) * m.UM_PER_M
+    assert result.analysis.metric("tracking.max_abs_error_um") == error_um
+    assert set(result.metrics) >= {"tracking", "preload", "protection", "notes"}
+
+
+def test_overrides_and_parameter_files_reach_the_run(tmp_path: Path):
+    params = tmp_path / "gains.yaml"
+    params.write_text("/**:\n  ros__parameters:\n    master:\n      velocity_ff: 0.5\n", encoding="utf-8")
+    bag = tmp_path / "step.mcap"
+    result = ckdrive.run("step", params_file=params, overrides={"master.position_gain_per_s": 40.0}, bag=bag)
+    recorded = run_params(read_bag(bag))
+    assert recorded["master.position_gain_per_s"] == 40.0 and recorded["master.velocity_ff"] == 0.5
+    assert result.bag_path == bag
+    default = ckdrive.run("step")
+    assert result.analysis.metric("tracking.overshoot_pct") != default.analysis.metric("tracking.overshoot_pct")
+
+
+def test_a_run_that_trips_returns_incomplete_or_raises_with_check(tmp_path: Path):
+    trip = {"protection.following_error_limit_m": 1e-5}
+    result = ckdrive.run("step", overrides=trip)
+    assert not result.complete and 0 < result.steps < 500 and "following-error trip" in result.reason
+    assert any("incomplete" in note for note in result.metrics["notes"])
+    with pytest.raises(ckdrive.RunFailed, match="following-error trip"):
+        ckdrive.run("step", overrides=trip, bag=tmp_path / "trip.mcap", check=True)
+    assert read_bag(tmp_path / "trip.mcap").metadata["run_status"]["complete"] == "false"
+
+
+@pytest.mark.parametrize(("kwargs", "error", "message"), [
+    ({"drive": "triple"}, ParameterError, "drive 'triple'; allowed: dual, single"),
+    ({"overrides": {"master.position_gain_per_s": -1.0}}, ParameterError, "master.position_gain_per_s"),
+    ({"scenario": "nope"}, ScenarioError, "nope"),
+])
+def test_bad_input_raises_naming_it_and_records_nothing(tmp_path: Path, kwargs, error, message):
+    with pytest.raises(error, match=message):
+        ckdrive.run(**{"scenario": "step", **kwargs}, bag=tmp_path / "never.mcap")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_analyze_names_the_metrics_it_holds(tmp_path: Path):
+    bag = tmp_path / "single.mcap"
+    ckdrive.run("step", drive="single", bag=bag)
+    analysis = ckdrive.analyze(bag)
+    assert analysis.metrics["drive"] == "single" and "preload" not in analysis.metrics
+    with pytest.raises(KeyError, match=r"no metric 'preload.mean_kN' in this analysis; it holds: .*tracking.rms"):
+        analysis.metric("preload.mean_kN")
+    assert "scenario step" in analysis.summary()
+    names = sorted(p.name for p in analysis.plots(tmp_path / "plots"))
+    assert names == ["single_error.png", "single_forces.png", "single_position.png"]
+
+
+def test_design_and_scenarios():
+    design = ckdrive.design(overrides={"master.position_gain_per_s": 50.0}, tune_gains=False)
+    nominal = ckdrive.design(tune_gains=False)
+    assert design["schema_version"] == 1 and design["stability"]["stable"]
+    assert design["crossover_Hz"] < nominal["crossover_Hz"]  # a lower position gain crosses over lower
+    assert list(ckdrive.scenarios()) == list(SCENARIO_NAMES)

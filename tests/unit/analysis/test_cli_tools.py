@@ -1,0 +1,114 @@
+"""``ckdrive compare``, ``export``, ``--version``, option help and versioned JSON, run as a user runs them."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+import ckdrive
+from ck_analysis.cli import _parser
+
+CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
+
+
+def ckdrive_cli(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([CKDRIVE, *map(str, args)], capture_output=True, text=True, timeout=300, check=False)
+
+
+def one_error_line(done: subprocess.CompletedProcess[str], *words: str) -> None:
+    assert done.returncode == 1, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), done.stderr
+    assert all(w in lines[0] for w in words), lines[0]
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    folder = tmp_path_factory.mktemp("bags")
+    for drive in ("dual", "single"):
+        ckdrive.run("step", drive=drive, bag=folder / f"{drive}.mcap", check=True)
+    return folder / "dual.mcap", folder / "single.mcap"
+
+
+def test_version():
+    done = ckdrive_cli("--version")
+    assert done.returncode == 0 and done.stdout.strip() == f"ckdrive {ckdrive.__version__}"
+
+
+def test_every_option_of_every_command_has_help_that_shows_its_default():
+    parser = _parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
+    assert {"run", "analyze", "compare", "export", "design", "paper", "bench", "scenarios"} <= set(commands)
+    for name, command in commands.items():
+        formatter = command._get_formatter()
+        for action in command._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            assert action.help, f"{name} {action.dest}: no help"
+            if action.option_strings:
+                assert "(default: " in formatter._get_help_string(action), f"{name} {action.option_strings}"
+    done = ckdrive_cli("export", "--help")
+    assert done.returncode == 0 and "(default: csv)" in done.stdout
+
+
+def test_compare_writes_the_table_the_json_and_the_figures(bags: tuple[Path, Path], tmp_path: Path):
+    done = ckdrive_cli("compare", *bags, "--plots", tmp_path / "plots", "--json", tmp_path / "c.json")
+    assert done.returncode == 0, done.stderr
+    assert "Δ single" in done.stdout and "tracking.rms_error_um" in done.stdout
+    doc = json.loads((tmp_path / "c.json").read_text(encoding="utf-8"))
+    assert doc["schema_version"] == 1 and [r["drive"] for r in doc["runs"]] == ["dual", "single"]
+    dual = ckdrive.analyze(bags[0]).metrics
+    assert doc["metrics"]["tracking.max_abs_error_um"]["values"][0] == dual["tracking"]["max_abs_error_um"]
+    assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
+        "compare_error.png", "compare_forces.png", "compare_preload.png"]
+
+
+def test_compare_refuses_one_bag_and_names_a_missing_one(bags: tuple[Path, Path], tmp_path: Path):
+    one_error_line(ckdrive_cli("compare", bags[0]), "two or more bags")
+    one_error_line(ckdrive_cli("compare", bags[0], tmp_path / "missing.mcap"), "missing.mcap")
+
+
+def test_export_parquet_and_csv(bags: tuple[Path, Path], tmp_path: Path):
+    out = tmp_path / "dual.parquet"
+    done = ckdrive_cli("export", bags[0], "--format", "parquet", "--out", out, "--topics", "plant/joint_states")
+    assert done.returncode == 0, done.stderr
+    table = pq.read_table(out)
+    assert table.num_rows == 500 and "plant/joint_states/carriage/position_m" in table.column_names
+    assert not any(name.startswith("master/") for name in table.column_names)
+    copy = tmp_path / "single.mcap"
+    copy.write_bytes(bags[1].read_bytes())
+    done = ckdrive_cli("export", copy)
+    assert done.returncode == 0, done.stderr
+    header = (tmp_path / "single.csv").read_text(encoding="utf-8").splitlines()[0]
+    assert header.startswith('"step","time_s",') and '"plant/mesh_force/master/force_x_N"' in header
+
+
+def test_export_of_a_topic_the_bag_lacks_is_one_line_and_writes_nothing(bags: tuple[Path, Path], tmp_path: Path):
+    out = tmp_path / "x.csv"
+    one_error_line(ckdrive_cli("export", bags[0], "--out", out, "--topics", "spindle/speed"),
+                   "'spindle/speed'", "plant/joint_states")
+    assert not out.exists()
+
+
+def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], tmp_path: Path):
+    done = ckdrive_cli("analyze", bags[0], "--json", tmp_path / "a.json")
+    assert done.returncode == 0, done.stderr
+    doc = json.loads((tmp_path / "a.json").read_text(encoding="utf-8"))
+    assert doc["schema_version"] == 1 and doc["tracking"] == ckdrive.analyze(bags[0]).metrics["tracking"]
+
+
+def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
+    args = ("bench", "--repeats", "1", "--rates", "1000", "--duration", "0.05", "--executors", "direct",
+            "--json", tmp_path / "b.json")
+    done = ckdrive_cli(*args)
+    assert done.returncode == 0, done.stderr
+    assert "ckdrive bench" in done.stderr and "2/2" in done.stderr
+    assert json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))["schema_version"] == 1
+    quiet = ckdrive_cli(*args, "--no-progress")
+    assert quiet.returncode == 0 and "ckdrive bench" not in quiet.stderr
