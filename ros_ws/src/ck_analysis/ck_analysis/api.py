@@ -28,6 +28,7 @@ from ck_analysis.bag import BagData, read_bag
 from ck_analysis.signals import RunSignals, extract_signals, run_params
 from ck_analysis.table import Table, bag_table
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_drive.runner import RunOutcome
 from ck_drive.user_nodes import NodeClasses
 
 
@@ -75,29 +76,18 @@ class Analysis:
 
 
 @dataclass(frozen=True)
-class RunResult:
-    """What :func:`run` did: the bag (``None`` when not kept), whether the run completed and why
-    not, the complete steps it recorded (of ``n_steps``), its wall time and the simulated time of
-    those steps (s), and the analysis of what it recorded."""
+class RunResult(RunOutcome):
+    """What :func:`run` did (the fields of :class:`~ck_drive.runner.RunOutcome`: ``bag_path``,
+    ``None`` when the bag was not kept; ``complete``; ``reason``; ``steps``, the complete steps
+    recorded, of ``n_steps``; ``wall_s``; ``sim_s``, the simulated time of those steps;
+    ``real_time_factor``), and the analysis of what it recorded."""
 
-    bag_path: Path | None
-    complete: bool
-    reason: str
-    steps: int
-    n_steps: int
-    wall_s: float
-    sim_s: float
     analysis: Analysis
 
     @property
     def metrics(self) -> dict[str, Any]:
         """The summary metrics (:attr:`Analysis.metrics`)."""
         return self.analysis.metrics
-
-    @property
-    def real_time_factor(self) -> float:
-        """Simulated seconds per wall-clock second."""
-        return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
 
 def _analysis(bag: BagData, path: str) -> Analysis:
