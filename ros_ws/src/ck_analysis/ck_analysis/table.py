@@ -63,20 +63,24 @@ class Table:
 
     def write(self, path: str | Path, fmt: str) -> Path:
         """Write the table as ``csv`` (comma-separated, header row, NaN as an empty cell) or
-        ``parquet``; returns the path. Raises :class:`BagError` when it cannot be written."""
+        ``parquet``; returns the path. The file is written as ``<path>.part`` and renamed when
+        complete, so a failed write leaves nothing. Raises :class:`BagError` when it cannot be written."""
         if fmt not in FORMATS:
             raise BagError(f"export format {fmt!r}; allowed: {', '.join(FORMATS)}")
         path = Path(path)
+        part = path.with_name(path.name + ".part")
         try:
             if fmt == "parquet":
                 import pyarrow.parquet as pq
 
-                pq.write_table(self.to_arrow(), path)
+                pq.write_table(self.to_arrow(), part)
             else:
                 import pyarrow.csv as pcsv
 
-                pcsv.write_csv(self.to_arrow(), path)
+                pcsv.write_csv(self.to_arrow(), part)
+            part.replace(path)
         except OSError as exc:
+            part.unlink(missing_ok=True)
             raise BagError(f"cannot write {str(path)!r}: {exc}") from None
         return path
 
