@@ -1,4 +1,4 @@
-"""``ckdrive``: run scenarios, analyse bags, check the design, reproduce the paper, benchmark.
+"""``ckdrive``: run scenarios, analyse, compare and export bags, check the design, reproduce the paper, benchmark.
 
 Every error a user can cause is reported on one line (``error: ...``) with a non-zero exit;
 no traceback.
@@ -52,7 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     from ck_drive.run_spec import DRIVES, EXECUTORS
     from ck_drive.version import __version__
 
-    ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0], formatter_class=_HelpFormatter)
+    ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0].replace("``", ""),
+                                 formatter_class=_HelpFormatter)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
