@@ -91,7 +91,7 @@ def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> li
     force, kN) and ``compare_preload.png`` (measured and commanded preload, kN), every run overlaid."""
     from matplotlib.figure import Figure
 
-    from ck_analysis.figures import FIGURE_SIZE_IN, _band, _save
+    from ck_analysis.figures import FIGURE_SIZE_IN, draw_accuracy_band, save_figure
 
     def axis(title: str, ylabel: str) -> tuple[Figure, Any]:
         fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
@@ -115,13 +115,13 @@ def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> li
         if s.preload_command_N is not None:
             preload_ax.plot(s.time_s, s.preload_command_N * m.KN_PER_N, "--", color=colour, lw=0.9,
                             label=f"{label}, commanded")
-    _band(error_ax)
+    draw_accuracy_band(error_ax)
     paths = []
     for name, fig, ax in (("error", error_fig, error_ax), ("forces", force_fig, force_ax),
                           ("preload", preload_fig, preload_ax)):
         if ax.lines:
             ax.legend(fontsize="small")
-        paths.append(_save(fig, plots_dir / f"compare_{name}.png"))
+        paths.append(save_figure(fig, plots_dir / f"compare_{name}.png"))
     return paths
 
 

@@ -29,7 +29,8 @@ LIMIT_MARGIN_FRACTION = 0.1
 """Space left above and below the data of a fitted axis, as a fraction of the data's range."""
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as PNG at ``path`` (its folder created); BagError naming it when it cannot."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=DPI)
@@ -50,7 +51,8 @@ def fit_limits(values: np.ndarray, margin_fraction: float = LIMIT_MARGIN_FRACTIO
     return low - pad, high + pad
 
 
-def _band(ax: Any) -> None:
+def draw_accuracy_band(ax: Any) -> None:
+    """Dotted lines at ±15 µm (the specification's accuracy) on an axis in µm."""
     band_um = ACCURACY_BAND_M * m.UM_PER_M
     for level in (-band_um, band_um):
         ax.axhline(level, color="k", ls=":", lw=1)
@@ -63,10 +65,10 @@ def budget_figure(budget: ErrorBudget, title: str, path: Path) -> Path:
     ax.plot(budget.time_s, budget.error_m * m.UM_PER_M, color="k", lw=1.2, label="positioning error")
     for name in PARTS:
         ax.plot(budget.time_s, budget.parts_m[name] * m.UM_PER_M, lw=0.8, label=name)
-    _band(ax)
+    draw_accuracy_band(ax)
     ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Error budget, {title}")
     ax.legend(ncols=4, fontsize="small")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def run_figures(bag: BagData, result: Mapping[str, Any], budget: ErrorBudget | None, out_dir: Path) -> list[Path]:
@@ -86,10 +88,10 @@ def comparison_figure(traces: Mapping[str, tuple[np.ndarray, np.ndarray]], title
     for label, (time_s, error_m) in traces.items():
         ax.plot(time_s, np.asarray(error_m) * m.UM_PER_M, lw=0.9,
                 label=f"{label} (max {m.max_abs_error_um(error_m):.1f} µm)")
-    _band(ax)
+    draw_accuracy_band(ax)
     ax.set(xlabel="time (s)", ylabel="positioning error (µm)", title=title)
     ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def shares_figure(shares_pct: Mapping[str, Mapping[str, float]], path: Path) -> Path:
@@ -104,7 +106,7 @@ def shares_figure(shares_pct: Mapping[str, Mapping[str, float]], path: Path) -> 
     ax.set_xticks(x, SOURCES)
     ax.set(ylabel="share of the positioning error (%)", title="Error shares (paper Table 1)")
     ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> Path:
@@ -116,7 +118,7 @@ def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> 
     ax.set(xlabel="level of the source (0 absent, 1 nominal)", ylabel="max positioning error (µm)",
            title="Sensitivity: one source at a time, accuracy_10s, dual drive")
     ax.legend()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: Path) -> Path:
@@ -134,11 +136,11 @@ def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: P
             spread = 2.0 * np.array([row[f"std_{direction}_m"] for row in rows]) * m.UM_PER_M
             ax.errorbar(target_m, mean, yerr=spread, marker=marker, capsize=3, lw=0.9, label=f"{label}, {direction}")
             ends_um += [mean - spread, mean + spread]
-    _band(ax)
+    draw_accuracy_band(ax)
     limits = fit_limits(np.concatenate(ends_um)) if ends_um else None
     if limits is not None:
         ax.set_ylim(*limits)  # the data's extent: the ±15 µm band shows only where the data reaches it
     ax.set(xlabel="target position (m)", ylabel="mean deviation x̄ (µm), bars ±2 s",
            title="ISO 230-2 positioning deviations per target (dotted: ±15 µm)")
     ax.legend(fontsize="small")
-    return _save(fig, path)
+    return save_figure(fig, path)
