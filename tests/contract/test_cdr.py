@@ -236,3 +236,20 @@ def test_stamp_of_any_payload_is_its_decoded_stamp(stamp_ns, frame_id, names, po
     assert cdr.stamp_ns_of(joints) == cdr.decode_joint_state(joints).stamp_ns == stamp_ns
     assert cdr.stamp_ns_of(wrench) == cdr.decode_wrench_stamped(wrench).stamp_ns == stamp_ns
     assert cdr.stamp_ns_of(clock) == stamp_ns
+
+
+def test_diagnostic_array_bytes_are_rclpys() -> None:
+    """encode_diagnostic gives the stream rclpy serialises; decode_diagnostic reads rclpy's bytes."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    values = cdr.DiagnosticValues(1_234_567_890_123, 1, "ckdrive/pacing", "3 misses", "hw", (("a", "1"), ("bc", "")))
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 1234, 567_890_123
+    msg.status = [DiagnosticStatus(level=b"\x01", name="ckdrive/pacing", message="3 misses", hardware_id="hw",
+                                   values=[KeyValue(key="a", value="1"), KeyValue(key="bc", value="")])]
+    ours = cdr.encode_diagnostic(values)
+    assert deserialize_message(ours, DiagnosticArray) == msg
+    assert cdr.decode_diagnostic(serialize_message(msg)) == values
+    with pytest.raises(ValueError, match="DiagnosticArray"):
+        cdr.decode_diagnostic(ours[:-3])

@@ -12,7 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
 
 EXIT_FAILED = 1
@@ -22,6 +22,24 @@ EXIT_USAGE = 2
 def _add_param_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE", help="ROS 2 parameter YAML over the CK61250 defaults")
     p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], help="override one parameter")
+
+
+def _add_foxglove_arg(p: argparse.ArgumentParser, what: str) -> None:
+    from ck_drive.foxglove_tap import DEFAULT_HOST, DEFAULT_PORT
+
+    p.add_argument("--foxglove", nargs="?", type=int, const=DEFAULT_PORT, metavar="PORT",
+                   help=f"{what} (Foxglove WebSocket on {DEFAULT_HOST}, port {DEFAULT_PORT} by default)")
+
+
+def _foxglove_tap(port: int | None) -> list:
+    """The Foxglove server of ``--foxglove PORT`` (started), or none."""
+    if port is None:
+        return []
+    from ck_drive.foxglove_tap import FoxgloveTap
+
+    tap = FoxgloveTap(port)
+    print(f"foxglove: {tap.url}", flush=True)
+    return [tap]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -36,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--bag", metavar="PATH", help="bag path (default bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--json", metavar="FILE", help="also write the summary as JSON")
+    run.add_argument("--pace", type=float, metavar="FACTOR",
+                     help="wall-clock pace (parameter lockstep.pace): 0 = as fast as possible, 1 = real time")
+    _add_foxglove_arg(run, "serve every recorded topic live to Foxglove")
     _add_param_args(run)
 
     an = sub.add_parser("analyze", help="metrics of a recorded run, from the bag alone")
@@ -70,9 +91,19 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from ck_drive.run_spec import parse_set, prepare
     from ck_drive.runner import execute
 
+    overrides = parse_set(a.set)
+    if a.pace is not None:
+        if not a.pace >= 0 or a.pace == float("inf"):
+            raise ParameterError(f"--pace {a.pace!r}; allowed: a number >= 0 (0 = as fast as possible, 1 = real time)")
+        overrides["lockstep.pace"] = a.pace
     spec = prepare(a.scenario, drive=a.drive, executor=a.executor, params_file=a.params,
-                   overrides=parse_set(a.set), scenario_file=a.scenario_file, bag_path=a.bag)
-    outcome = execute(spec, show_progress=not a.no_progress)
+                   overrides=overrides, scenario_file=a.scenario_file, bag_path=a.bag)
+    taps = _foxglove_tap(a.foxglove)
+    try:
+        outcome = execute(spec, show_progress=not a.no_progress, taps=taps)
+    finally:
+        for tap in taps:
+            tap.close()
     result = analyze_bag(str(outcome.bag_path))
     result["real_time_factor"] = outcome.real_time_factor
     print(f"bag: {outcome.bag_path}")

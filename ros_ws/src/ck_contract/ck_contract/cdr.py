@@ -1,4 +1,4 @@
-"""CDR encoders and decoders for the three message types of the drive graph.
+"""CDR encoders and decoders for the message types of the drive graph.
 
 Pure Python (``struct``, no rclpy). The byte layout is the one rmw_fastrtps writes for ROS 2
 (plain CDR, XCDR version 1, little endian):
@@ -22,7 +22,9 @@ Messages:
 * ``sensor_msgs/msg/JointState``: :class:`JointStateEncoder`, :func:`decode_joint_state`;
 * ``geometry_msgs/msg/WrenchStamped``: :class:`WrenchStampedEncoder`,
   :func:`decode_wrench_stamped`;
-* ``rosgraph_msgs/msg/Clock``: :func:`encode_clock`, :func:`decode_clock`.
+* ``rosgraph_msgs/msg/Clock``: :func:`encode_clock`, :func:`decode_clock`;
+* ``diagnostic_msgs/msg/DiagnosticArray`` of one status (the paced plant's reports):
+  :func:`encode_diagnostic`, :func:`decode_diagnostic`.
 
 The encoders also tell where the float64 values of their messages lie (``float64_runs``,
 :class:`Float64Run`), so that a reader takes the fields of many messages of one layout at once.
@@ -387,3 +389,71 @@ def decode_clock(data: bytes | memoryview) -> int:
         _check_encapsulation(data)
         sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
         return sec * _NS_PER_S + nanosec
+
+
+class DiagnosticValues(NamedTuple):
+    """One ``diagnostic_msgs/msg/DiagnosticStatus`` in a ``DiagnosticArray`` stamped ``stamp_ns``:
+    level (0 OK, 1 WARN, 2 ERROR, 3 STALE), name, message, hardware id and key/value pairs."""
+
+    stamp_ns: int
+    level: int
+    name: str
+    message: str
+    hardware_id: str
+    values: tuple[tuple[str, str], ...]
+
+
+_DIAGNOSTIC_MALFORMED = _Malformed("DiagnosticArray")
+
+
+def encode_diagnostic(diagnostic: DiagnosticValues, frame_id: str = "") -> bytes:
+    """Payload of a ``diagnostic_msgs/msg/DiagnosticArray`` holding the one status ``diagnostic``."""
+    sec, nanosec = divmod(diagnostic.stamp_ns, _NS_PER_S)
+    out = bytearray(ENCAPSULATION + _STAMP.pack(sec, nanosec))
+
+    def uint32(value: int) -> None:
+        out.extend(bytes(_padding(len(out), 4)) + _UINT32.pack(value))
+
+    def string(text: str) -> None:
+        if "\x00" in text:
+            raise ValueError(f"a CDR string cannot contain NUL: {text!r}")
+        raw = text.encode("utf-8") + b"\x00"
+        uint32(len(raw))
+        out.extend(raw)
+
+    string(frame_id)
+    uint32(1)
+    out.append(diagnostic.level)
+    for text in (diagnostic.name, diagnostic.message, diagnostic.hardware_id):
+        string(text)
+    uint32(len(diagnostic.values))
+    for key, value in diagnostic.values:
+        string(key)
+        string(value)
+    return bytes(out)
+
+
+def decode_diagnostic(data: bytes | memoryview) -> DiagnosticValues:
+    """The first status of a ``diagnostic_msgs/msg/DiagnosticArray`` payload; ValueError if it is
+    malformed or holds no status."""
+    with _DIAGNOSTIC_MALFORMED:
+        _check_encapsulation(data)
+        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+        _frame, offset = _string(data, _FRAME_OFFSET)
+        offset += -offset % 4
+        (count,) = _UINT32.unpack_from(data, offset)
+        if count < 1:
+            raise ValueError("no status in the array")
+        (level,) = struct.unpack_from("<B", data, offset + _UINT32.size)
+        name, offset = _string(data, offset + _UINT32.size + 1)
+        message, offset = _string(data, offset)
+        hardware_id, offset = _string(data, offset)
+        offset += -offset % 4
+        (n_values,) = _UINT32.unpack_from(data, offset)
+        offset += _UINT32.size
+        values = []
+        for _ in range(n_values):
+            key, offset = _string(data, offset)
+            value, offset = _string(data, offset)
+            values.append((key, value))
+        return DiagnosticValues(sec * _NS_PER_S + nanosec, level, name, message, hardware_id, tuple(values))

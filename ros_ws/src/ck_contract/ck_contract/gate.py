@@ -33,6 +33,12 @@ class StepGate:
                 return False
         return True
 
+    def newest(self, topic: str, k: int) -> Any | None:
+        """The value of ``topic`` held for the latest step ``<= k``, or None."""
+        store = self._store[topic]
+        steps = [s for s in store if s <= k]
+        return store[max(steps)] if steps else None
+
     def take(self, k: int) -> dict[str, Any]:
         """The inputs of step ``k`` (``None`` where ``k - lag < 0``); older entries are dropped."""
         out: dict[str, Any] = {}

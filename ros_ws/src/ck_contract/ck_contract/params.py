@@ -125,6 +125,8 @@ SCHEMA: dict[str, Spec] = {
     "protection.following_error_limit_m": _pos(1.0),
     "protection.state_limit_m": _pos(1e4),
     "lockstep.timeout_s": Spec(float, 0.1, 600.0),
+    "lockstep.pace": _nonneg(1000.0),
+    "lockstep.on_deadline_miss": Spec(str, choices=("wait", "hold")),
     "run.scenario": Spec(str, choices=SCENARIO_NAMES),
     "run.scenario_file": Spec(str),
 }

@@ -259,7 +259,8 @@ class StepLayout:
 
     :meth:`records` gives the records of a block of steps with every byte but the sequence, log
     and publish time of each message: the payload of message ``i`` of a step lies at
-    ``payload_offsets[i]`` of the step's ``step_bytes`` bytes, as the template given for it.
+    ``payload_offsets[i]`` of the step's ``step_bytes`` bytes, ``payload_sizes[i]`` bytes long, as
+    the template given for it.
     """
 
     def __init__(self, channels: Sequence[_Channel], payloads: Sequence[bytes]) -> None:
@@ -274,6 +275,7 @@ class StepLayout:
             template += data
         self.step_bytes = len(template)
         self.payload_offsets = tuple(payload_offsets)
+        self.payload_sizes = tuple(len(data) for data in payloads)
         self._template = np.frombuffer(bytes(template), np.uint8)
         self._starts = np.array(starts, np.int64)
         self._buffer = np.empty((0, self.step_bytes), np.uint8)

@@ -22,6 +22,7 @@ import numpy as np
 from ck_contract import cdr, records
 from ck_contract import topics as t
 from ck_contract.errors import BagError
+from ck_contract.pacing import PACING_MSG, PACING_TOPIC, REPORT_EVERY_STEPS, Pacer
 from ck_contract.timebase import period_ns
 from ck_drive.bag_writer import BagWriter
 from ck_drive.progress import Progress
@@ -184,16 +185,22 @@ def _value_runs(slots: list[tuple[int, int]]) -> tuple[tuple[int, int, int], ...
     return tuple((record_offset, value_offset, size) for record_offset, value_offset, size in runs)
 
 
-def record_steps(recorder: StepRecorder, n_steps: int, step: Callable[[int], None], progress: Progress) -> None:
+def record_steps(
+    recorder: StepRecorder, n_steps: int, step: Callable[[int], None], progress: Progress,
+    block_steps: int | None = None,
+) -> None:
     """Call ``step(k)`` for ``k = 0 .. n_steps-1``, each appending its values to
     ``recorder.values``, and write the steps a block at a time: the first step alone, so that
-    ``progress`` hears of it at once, then as many steps as fill the chunk being built; progress
-    is told after each block. When a step raises, what was recorded before it is written, then
-    the error is raised."""
+    ``progress`` hears of it at once, then as many steps as fill the chunk being built (at most
+    ``block_steps`` when given); progress is told after each block. When a step raises, what was
+    recorded before it is written, then the error is raised."""
     start = 0
     try:
         while start < n_steps:
-            end = min(n_steps, (start + recorder.steps_to_chunk_end()) if start else 1)
+            block = recorder.steps_to_chunk_end()
+            if block_steps is not None:
+                block = min(block, block_steps)
+            end = min(n_steps, (start + block) if start else 1)
             for k in range(start, end):
                 step(k)
             recorder.write()
@@ -204,7 +211,12 @@ def record_steps(recorder: StepRecorder, n_steps: int, step: Callable[[int], Non
 
 
 def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
-    """Run every step of ``spec`` in-process; returns the number of steps completed."""
+    """Run every step of ``spec`` in-process; returns the number of steps completed.
+
+    Paced (``lockstep.pace`` > 0), step ``k`` starts at its deadline (:class:`ck_contract.pacing.Pacer`),
+    each step is written as soon as it is computed, and the pacing reports go on the
+    :data:`ck_contract.pacing.PACING_TOPIC` channel as the plant node sends them.
+    """
     schedule = StepSchedule(spec.params, spec.scenario)
     recorder = StepRecorder(writer, schedule.period_s)
     run, values = schedule.run, recorder.values
@@ -213,5 +225,21 @@ def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     def step(k: int) -> None:
         run(k, values, unpack_outputs, unpack_reference)
 
-    record_steps(recorder, schedule.n_steps, step, progress)
-    return schedule.n_steps
+    pace = float(spec.params["lockstep.pace"])
+    if pace == 0:
+        record_steps(recorder, schedule.n_steps, step, progress)
+        return schedule.n_steps
+    pacer = Pacer(period_ns(schedule.period_s), pace, str(spec.params["lockstep.on_deadline_miss"]))
+    topic = resolved(PACING_TOPIC)
+    writer.add_topic(topic, PACING_MSG)
+    n = schedule.n_steps
+
+    def paced_step(k: int) -> None:
+        pacer.release(k)
+        step(k)
+        if (k + 1) % REPORT_EVERY_STEPS == 0 or k + 1 == n:
+            stamp = k * pacer.period_ns
+            writer.write(topic, stamp, cdr.encode_diagnostic(pacer.report(k, stamp, final=k + 1 == n)))
+
+    record_steps(recorder, n, paced_step, progress, block_steps=1)
+    return n

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from ck_contract import cdr, messages
+from ck_contract import cdr, messages, pacing
 from ck_contract import topics as t
 from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
 from ck_contract.scenarios import load_scenario
@@ -44,6 +45,8 @@ class RecorderNode(Node):
                 raw=True,
             )
             self._subs.append(sub)
+        if float(self.params["lockstep.pace"]) > 0:
+            self._subs.append(self._record_pacing())
         self._ready_pub = self.create_publisher(String, READY_TOPIC, messages.READY_QOS)
         self._progress_pub = self.create_publisher(
             messages.TOPIC_CLASSES[t.CLOCK], PROGRESS_TOPIC, messages.LOCKSTEP_QOS)
@@ -67,6 +70,21 @@ class RecorderNode(Node):
                 self.report_progress()
 
         return callback
+
+    def _record_pacing(self) -> Any:
+        """Subscribe to the paced plant's reports and record them; the run is complete once the
+        final one is in as well."""
+        topic = self.resolve_topic_name(pacing.PACING_TOPIC)
+        self.writer.add_topic(topic, pacing.PACING_MSG)
+        if self.n_steps > 0:
+            self._incomplete += 1
+
+        def callback(data: bytes) -> None:
+            self.writer.write(topic, cdr.stamp_ns_of(data), data)
+            if pacing.is_final(cdr.decode_diagnostic(data)):
+                self._incomplete -= 1
+
+        return self.create_subscription(DiagnosticArray, pacing.PACING_TOPIC, callback, messages.LOCKSTEP_QOS, raw=True)
 
     def report_progress(self) -> None:
         """Publish the stamp of the first step not held completely, if it moved on since the last report."""

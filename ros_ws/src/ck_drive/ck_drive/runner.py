@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import datetime as dt
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -10,6 +12,10 @@ from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import BagWriter
 from ck_drive.progress import Progress
 from ck_drive.run_spec import RunSpec
+from ck_drive.taps import Tap, TappedWriter
+
+WALL_CLOCK = "wall_clock"
+"""Metadata record with the wall-clock start of the run (the bag's log times are sim time)."""
 
 
 @dataclass(frozen=True)
@@ -48,8 +54,17 @@ def _executor(name: str):
     return graph.run_composed if name == "composed" else graph.run_processes
 
 
-def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
+def wall_clock_record(now_ns: int) -> dict[str, str]:
+    """The :data:`WALL_CLOCK` metadata of a run started at ``now_ns`` (ns since the Unix epoch)."""
+    when = dt.datetime.fromtimestamp(now_ns / 1e9, dt.UTC)
+    return {"run_start_utc": when.isoformat(timespec="microseconds"), "run_start_unix_ns": str(now_ns)}
+
+
+def execute(spec: RunSpec, show_progress: bool = True, taps: Sequence[Tap] = ()) -> RunOutcome:
     """Run ``spec``; the bag is closed (summary, footer, ``run_status`` metadata) in every case.
+
+    Every message written to the bag is also handed to ``taps`` (a live viewer); a paced run's
+    ``run_status`` carries its pacing (``pacing_*``: :func:`ck_contract.pacing.status_fields`).
 
     A failure (node fault, timeout, divergence, trip, interrupt) ends the run; the bag keeps every
     step recorded before it and says why it is incomplete, and :class:`RunFailed` is raised
@@ -58,7 +73,9 @@ def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
     run = _executor(spec.executor)
     period_s = float(spec.params["control.period_s"])
     progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
-    writer = BagWriter(spec.bag_path, metadata=spec.metadata)
+    bag = BagWriter(spec.bag_path, metadata={**spec.metadata, WALL_CLOCK: wall_clock_record(time.time_ns())})
+    paced = float(spec.params["lockstep.pace"]) > 0
+    writer = TappedWriter(bag, taps) if (taps or paced) else bag
     start = time.monotonic()
     steps = 0
     failure: BaseException | None = None
@@ -76,6 +93,7 @@ def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
             "steps": str(steps),
             "n_steps": str(spec.n_steps),
             "wall_s": f"{wall_s:.3f}",
+            **(writer.status() if isinstance(writer, TappedWriter) else {}),
         })
     outcome = RunOutcome(spec.bag_path, failure is None, reason, steps, spec.n_steps, wall_s, steps * period_s)
     if failure is not None:

@@ -1,0 +1,80 @@
+"""Foxglove live view: a Foxglove WebSocket server fed with the messages a run records.
+
+One server (Foxglove SDK, ``foxglove-sdk``) on ``HOST:PORT``; one channel per recorded topic with
+the topic's ``ros2msg`` schema (the complete definition the bag stores) and message encoding
+``cdr``; each message is logged as the CDR bytes the recorder received, its log time the bag's
+(sim time, ns). It is a :class:`ck_drive.taps.Tap`: the SDK queues each message for the clients
+connected and drops what a slow client cannot take, so a viewer never holds the run back.
+"""
+
+from __future__ import annotations
+
+import errno
+import socket
+
+import foxglove
+
+from ck_contract.errors import CkDriveError
+from ck_drive.bag_writer import MESSAGE_ENCODING, SCHEMA_ENCODING, message_definition
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 8765
+SERVER_NAME = "ckdrive"
+
+
+class FoxgloveError(CkDriveError):
+    """The Foxglove server cannot start (port taken, not a port)."""
+
+
+def check_port(host: str, port: int) -> None:
+    """Raise :class:`FoxgloveError` unless ``port`` is a TCP port free on ``host``."""
+    if not 1 <= port <= 65535:
+        raise FoxgloveError(f"--foxglove port {port}; allowed: 1..65535")
+    probe = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    try:
+        probe.bind((host, port))
+    except OSError as exc:
+        why = "is in use" if exc.errno == errno.EADDRINUSE else f"cannot be opened ({exc.strerror})"
+        raise FoxgloveError(f"--foxglove port {port} on {host} {why}; allowed: a free port") from None
+    finally:
+        probe.close()
+
+
+class FoxgloveTap:
+    """A Foxglove WebSocket server on ``host:port`` serving every topic it is given."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST) -> None:
+        check_port(host, port)
+        self._context = foxglove.Context()
+        self._channels: dict[str, foxglove.Channel] = {}
+        try:
+            self._server = foxglove.start_server(name=SERVER_NAME, host=host, port=port, context=self._context)
+        except RuntimeError as exc:  # taken between the check and the start
+            raise FoxgloveError(f"--foxglove port {port} on {host}: {exc}") from None
+        self.host = host
+        self.port = self._server.port
+
+    @property
+    def url(self) -> str:
+        """Where Foxglove connects: ``ws://HOST:PORT``."""
+        return f"ws://{self.host}:{self.port}"
+
+    def add_topic(self, topic: str, msg_type: str) -> None:
+        """Advertise ``topic`` with the ``ros2msg`` schema of ``msg_type``."""
+        if topic in self._channels:
+            return
+        schema = foxglove.Schema(name=msg_type, encoding=SCHEMA_ENCODING,
+                                 data=message_definition(msg_type).encode("utf-8"))
+        self._channels[topic] = foxglove.Channel(
+            topic, schema=schema, message_encoding=MESSAGE_ENCODING, context=self._context)
+
+    def message(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        """Send one CDR payload of ``topic`` to the subscribed clients, as it is."""
+        self._channels[topic].log(data, log_time=log_time_ns)
+
+    def close(self) -> None:
+        """Close the channels and stop the server."""
+        for channel in self._channels.values():
+            channel.close()
+        self._channels.clear()
+        self._server.stop()
