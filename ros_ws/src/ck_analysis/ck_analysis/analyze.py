@@ -23,6 +23,7 @@ from ck_analysis.signals import RunSignals, extract_signals, find_topic, run_inf
 from ck_contract import topics as t
 from ck_contract.derived import derive
 from ck_contract.errors import CkDriveError, ScenarioError
+from ck_contract.pacing import parse_held
 from ck_contract.params import Params
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
@@ -329,6 +330,11 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
         "steps": 0,
     }
     notes: list[str] = []
+    if "pacing_pace" in status:
+        try:
+            result["pacing"] = pacing_result(status)
+        except ValueError as exc:
+            notes.append(f"pacing: the run_status entries do not read: {exc}")
     if "groups" not in analysis:
         notes.append(f"the scenario names no analysis groups; computed: {', '.join(DEFAULT_GROUPS)}")
     groups = _groups(analysis)
@@ -350,6 +356,29 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
     result.update(run.tables)
     result["notes"] = notes
     return result
+
+
+def pacing_result(status: Mapping[str, str]) -> dict[str, Any]:
+    """The pacing of a paced run from its ``run_status`` (``pacing_*``, see ck_contract.pacing):
+    factor, policy, steps released, deadline misses (count and % of the released steps), worst
+    lateness and release jitter median / p99 / max (ms), held steps and the list of them."""
+    released = int(status.get("pacing_released_steps", "0"))
+    misses = int(status.get("pacing_deadline_misses", "0"))
+    out: dict[str, Any] = {
+        "pace": float(status["pacing_pace"]),
+        "on_deadline_miss": status.get("pacing_on_deadline_miss", ""),
+        "released_steps": released,
+        "deadline_misses": misses,
+        "deadline_miss_pct": 100.0 * misses / released if released else math.nan,
+        "worst_lateness_ms": int(status.get("pacing_worst_lateness_ns", "0")) / 1e6,
+        "held_steps": int(status.get("pacing_held_steps", "0")),
+        "held": [[k, list(topics)] for k, topics in parse_held(status.get("pacing_held", ""))],
+    }
+    for name in ("median", "p99", "max"):
+        value = status.get(f"pacing_jitter_{name}_ns")
+        if value is not None:
+            out[f"jitter_{name}_ms"] = int(value) / 1e6
+    return out
 
 
 def analyze_bag(path: str | Path) -> dict[str, Any]:
@@ -384,6 +413,16 @@ def format_summary(result: Mapping[str, Any]) -> str:
         lines.append(f"TRUNCATED: {result.get('problem') or 'the bag ends early'}")
     if result.get("stop_reason"):
         lines.append(f"STOPPED: {result['stop_reason']}")
+    pacing = result.get("pacing")
+    if pacing:
+        lines.append(
+            f"pacing   x{pacing['pace']:g} real time, on a miss {pacing['on_deadline_miss']}: "
+            f"{pacing['deadline_misses']} of {pacing['released_steps']} deadlines missed "
+            f"({pacing['deadline_miss_pct']:.2f} %), worst {pacing['worst_lateness_ms']:.3f} ms late; "
+            f"release jitter median {pacing.get('jitter_median_ms', math.nan):.3f} / "
+            f"p99 {pacing.get('jitter_p99_ms', math.nan):.3f} / max {pacing.get('jitter_max_ms', math.nan):.3f} ms; "
+            f"{pacing['held_steps']} steps held"
+        )
     preload = result.get("preload")
     if preload and "min_kN" in preload:
         lines.append(

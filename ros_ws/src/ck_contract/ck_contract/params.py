@@ -127,6 +127,7 @@ SCHEMA: dict[str, Spec] = {
     "lockstep.timeout_s": Spec(float, 0.1, 600.0),
     "lockstep.pace": _nonneg(1000.0),
     "lockstep.on_deadline_miss": Spec(str, choices=("wait", "hold")),
+    "lockstep.realtime_priority": Spec(int, 0, 99),
     "run.scenario": Spec(str, choices=SCENARIO_NAMES),
     "run.scenario_file": Spec(str),
 }

@@ -34,6 +34,8 @@ _FLOAT64_BYTES = 8
 _NS_PER_S = 1_000_000_000
 _STAMP = np.dtype([("sec", "<i4"), ("nanosec", "<u4")])  # builtin_interfaces/Time at cdr.STAMP_OFFSET
 _STAMP_LIMIT_NS = 2**31 * _NS_PER_S  # the first stamp whose seconds an int32 does not hold
+PACED_BLOCK_S = 0.02
+"""Wall time (s) of the steps a paced run writes at once: what a live viewer lags by at most."""
 
 
 def resolved(topic: str) -> str:
@@ -214,7 +216,8 @@ def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """Run every step of ``spec`` in-process; returns the number of steps completed.
 
     Paced (``lockstep.pace`` > 0), step ``k`` starts at its deadline (:class:`ck_contract.pacing.Pacer`),
-    each step is written as soon as it is computed, and the pacing reports go on the
+    the steps are written in blocks of :data:`PACED_BLOCK_S` of wall time (a block costs about what
+    one step written alone does), and the pacing reports go on the
     :data:`ck_contract.pacing.PACING_TOPIC` channel as the plant node sends them.
     """
     schedule = StepSchedule(spec.params, spec.scenario)
@@ -241,5 +244,5 @@ def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
             stamp = k * pacer.period_ns
             writer.write(topic, stamp, cdr.encode_diagnostic(pacer.report(k, stamp, final=k + 1 == n)))
 
-    record_steps(recorder, n, paced_step, progress, block_steps=1)
+    record_steps(recorder, n, paced_step, progress, block_steps=max(1, int(PACED_BLOCK_S / pacer.wall_step_s)))
     return n

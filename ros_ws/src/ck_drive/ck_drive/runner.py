@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import datetime as dt
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import BagWriter
 from ck_drive.progress import Progress
+from ck_drive.realtime import fifo_scheduling
 from ck_drive.run_spec import RunSpec
 from ck_drive.taps import Tap, TappedWriter
 
@@ -71,10 +72,18 @@ def execute(spec: RunSpec, show_progress: bool = True, taps: Sequence[Tap] = ())
     after the bag is closed, so the caller reports it and exits non-zero.
     """
     run = _executor(spec.executor)
+    paced = float(spec.params["lockstep.pace"]) > 0
+    with fifo_scheduling(int(spec.params["lockstep.realtime_priority"]) if paced else 0):
+        return _execute(spec, run, paced, taps, show_progress)
+
+
+def _execute(
+    spec: RunSpec, run: Callable[..., int], paced: bool, taps: Sequence[Tap], show_progress: bool
+) -> RunOutcome:
+    """:func:`execute` once the run's scheduling is set."""
     period_s = float(spec.params["control.period_s"])
     progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
     bag = BagWriter(spec.bag_path, metadata={**spec.metadata, WALL_CLOCK: wall_clock_record(time.time_ns())})
-    paced = float(spec.params["lockstep.pace"]) > 0
     writer = TappedWriter(bag, taps) if (taps or paced) else bag
     start = time.monotonic()
     steps = 0

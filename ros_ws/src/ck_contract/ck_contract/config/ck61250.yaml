@@ -89,6 +89,7 @@
       timeout_s: 10.0             # a node waiting longer than this for a step's input aborts the run (room for a loaded 2-core machine)
       pace: 0.0                   # wall-clock pace of the plant's steps: 0 = as fast as possible, 1 = real time, F = F times real time
       on_deadline_miss: wait      # a step whose inputs are in after its deadline: wait (exact lockstep) or hold (integrate with the last commands, never stall)
+      realtime_priority: 0        # paced runs only: SCHED_FIFO priority (1..99) of the launcher and every node process; 0 = ordinary scheduling
     run:
       scenario: reversal_disturbance  # which scenario the nodes play (ckdrive scenarios lists them)
       scenario_file: ""           # optional JSON scenario file overriding the built-in one ("" = none)
