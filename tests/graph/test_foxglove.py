@@ -1,0 +1,109 @@
+"""``ckdrive run --foxglove PORT``: a Foxglove WebSocket client sees every topic live, and a viewer
+that connects and disconnects mid-run changes nothing in the bag."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import socket
+import struct
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import websockets
+from helpers import CKDRIVE, launched, messages_by_topic
+
+from ck_contract import cdr, pacing
+from ck_contract import topics as t
+from ck_drive.bag_writer import message_definition
+from ck_drive.direct import resolved
+
+SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk servers speak (the ws-protocol of foxglove.websocket.v1)
+MESSAGE_DATA = 0x01
+WANTED = 20  # messages to receive before disconnecting
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+async def watch(port: int, topic: str, deadline_s: float = 60.0) -> tuple[dict[str, dict], list[tuple[int, bytes]]]:
+    """Connect, collect the advertised channels, subscribe to ``topic``, receive WANTED messages."""
+    give_up = time.monotonic() + deadline_s
+    while True:
+        try:
+            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL])
+            break
+        except OSError:
+            assert time.monotonic() < give_up, "the Foxglove server never came up"
+            await asyncio.sleep(0.1)
+    channels: dict[str, dict] = {}
+    received: list[tuple[int, bytes]] = []
+    subscribed = False
+    async with ws:
+        assert ws.subprotocol == SUBPROTOCOL
+        while len(received) < WANTED:
+            frame = await asyncio.wait_for(ws.recv(), timeout=max(0.1, give_up - time.monotonic()))
+            if isinstance(frame, str):
+                message = json.loads(frame)
+                if message["op"] == "advertise":
+                    channels.update({c["topic"]: c for c in message["channels"]})
+            else:
+                assert frame[0] == MESSAGE_DATA
+                _sub, log_time_ns = struct.unpack_from("<IQ", frame, 1)
+                received.append((log_time_ns, frame[13:]))
+            expected = {resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC)}
+            if not subscribed and expected <= set(channels):
+                sub = {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels[topic]["id"]}]}
+                await ws.send(json.dumps(sub))
+                subscribed = True
+    return channels, received
+
+
+@pytest.mark.parametrize("executor", ["direct", "composed"])
+def test_a_viewer_sees_every_topic_live_and_changes_nothing_in_the_bag(tmp_path: Path, executor: str) -> None:
+    port = free_port()
+    pace = ("--pace", "0.5")  # 1 s of wall time for the 0.5 s scenario: room to connect mid-run
+    watched = tmp_path / "watched.mcap"
+    with launched(watched, "step", extra=(*pace, "--foxglove", str(port)), executor=executor) as launcher:
+        channels, received = asyncio.run(watch(port, resolved(t.PLANT_STATE)))
+        out, err = launcher.communicate(timeout=120)
+        assert launcher.returncode == 0, err
+    assert f"foxglove: ws://127.0.0.1:{port}" in out
+    for spec in t.TOPICS:
+        channel = channels[resolved(spec.name)]
+        assert (channel["encoding"], channel["schemaName"], channel["schemaEncoding"]) == ("cdr", spec.msg_type,
+                                                                                        "ros2msg")
+        assert channel["schema"] == message_definition(spec.msg_type)
+    stamps = [cdr.decode_joint_state(data).stamp_ns for _, data in received]
+    assert stamps == sorted(set(stamps)) and [lt for lt, _ in received] == stamps
+    recorded = dict(messages_by_topic(watched)[resolved(t.PLANT_STATE)])
+    assert all(recorded[lt] == data for lt, data in received), "the viewer got other bytes than the bag holds"
+
+    alone = tmp_path / "alone.mcap"
+    done = subprocess.run([CKDRIVE, "run", "step", "--executor", executor, "--bag", str(alone), "--no-progress", *pace],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    # Every recorded topic holds the same bytes at the same log times; the pacing reports hold
+    # wall-clock measurements of each run, so only their number is the same.
+    with_viewer, without = messages_by_topic(watched), messages_by_topic(alone)
+    pacing_topic = resolved(pacing.PACING_TOPIC)
+    assert len(with_viewer.pop(pacing_topic)) == len(without.pop(pacing_topic))
+    assert with_viewer == without
+
+
+def test_a_port_in_use_is_refused_before_the_run(tmp_path: Path) -> None:
+    bag = tmp_path / "b.mcap"
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        done = subprocess.run([CKDRIVE, "run", "step", "--bag", str(bag), "--no-progress", "--foxglove", str(port)],
+                              capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    assert done.stderr.strip() == f"error: --foxglove port {port} on 127.0.0.1 is in use; allowed: a free port"
+    assert list(tmp_path.iterdir()) == []
