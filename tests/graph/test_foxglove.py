@@ -31,8 +31,13 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-async def watch(port: int, topic: str, deadline_s: float = 60.0) -> tuple[dict[str, dict], list[tuple[int, bytes]]]:
-    """Connect, collect the advertised channels, subscribe to ``topic``, receive WANTED messages."""
+RUN_TOPICS = frozenset({resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC)})
+
+
+async def watch(port: int, topic: str, expected: frozenset[str] = RUN_TOPICS,
+                deadline_s: float = 60.0) -> tuple[dict[str, dict], list[tuple[int, bytes]]]:
+    """Connect, wait for the advertisement of every ``expected`` topic, subscribe to ``topic``,
+    receive WANTED messages."""
     give_up = time.monotonic() + deadline_s
     while True:
         try:
@@ -56,7 +61,6 @@ async def watch(port: int, topic: str, deadline_s: float = 60.0) -> tuple[dict[s
                 assert frame[0] == MESSAGE_DATA
                 _sub, log_time_ns = struct.unpack_from("<IQ", frame, 1)
                 received.append((log_time_ns, frame[13:]))
-            expected = {resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC)}
             if not subscribed and expected <= set(channels):
                 sub = {"op": "subscribe", "subscriptions": [{"id": 1, "channelId": channels[topic]["id"]}]}
                 await ws.send(json.dumps(sub))
@@ -107,3 +111,27 @@ def test_a_port_in_use_is_refused_before_the_run(tmp_path: Path) -> None:
     assert done.returncode == 1
     assert done.stderr.strip() == f"error: --foxglove port {port} on 127.0.0.1 is in use; allowed: a free port"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_play_serves_a_bag_to_foxglove(tmp_path: Path) -> None:
+    bag = tmp_path / "step.mcap"
+    made = subprocess.run([CKDRIVE, "run", "step", "--bag", str(bag), "--no-progress"], capture_output=True, text=True,
+                          timeout=120)
+    assert made.returncode == 0, made.stderr
+    port = free_port()
+    topics = frozenset({resolved(spec.name) for spec in t.TOPICS})
+    player = subprocess.Popen([CKDRIVE, "play", str(bag), "--rate", "0.2", "--delay", "1", "--foxglove", str(port)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        channels, received = asyncio.run(watch(port, resolved(t.SLAVE_MESH_FORCE), topics))
+        _out, err = player.communicate(timeout=60)
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.communicate()
+    assert player.returncode == 0, err
+    assert set(channels) == topics
+    recorded = dict(messages_by_topic(bag)[resolved(t.SLAVE_MESH_FORCE)])
+    stamps = [cdr.decode_wrench_stamped(data).stamp_ns for _, data in received]
+    assert stamps == sorted(set(stamps))
+    assert all(recorded[log_time] == data for log_time, data in received)

@@ -64,6 +64,16 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--json", metavar="FILE")
     an.add_argument("--plots", metavar="DIR")
 
+    pl = sub.add_parser("play", help="publish a bag's messages on their topics, as ros2 bag play does")
+    pl.add_argument("bag")
+    pl.add_argument("--rate", type=float, default=1.0, help="times real time (default 1)")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (default: all)")
+    pl.add_argument("--loop", action="store_true", help="play again from the start when done")
+    pl.add_argument("--clock", nargs="?", type=float, const=40.0, metavar="HZ",
+                    help="publish /clock from the playback time (40 Hz by default) instead of the recorded one")
+    pl.add_argument("--delay", type=float, default=0.0, metavar="S", help="seconds to wait before each pass")
+    _add_foxglove_arg(pl, "also serve the played topics to Foxglove")
+
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
     de = sub.add_parser("design", help="gear strength, stiffness, modes, loop margins, tuners")
@@ -128,6 +138,22 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_play(a: argparse.Namespace) -> int:
+    from ck_drive.play import Bag, PlayOptions, play
+
+    options = PlayOptions(rate=a.rate, topics=a.topics, loop=a.loop, clock_Hz=a.clock, delay_s=a.delay)
+    options.check()
+    Bag(a.bag).select(a.topics)  # a bad bag or topic is refused before the server starts
+    taps = _foxglove_tap(a.foxglove)
+    try:
+        played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True))
+    finally:
+        for tap in taps:
+            tap.close()
+    print(f"played {played} messages")
+    return 0
+
+
 def _cmd_scenarios(_a: argparse.Namespace) -> int:
     for name in SCENARIO_NAMES:
         print(f"{name:22s} {builtin_scenario(name)['summary']}")
@@ -168,8 +194,8 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenarios, "design": _cmd_design,
-            "paper": _cmd_paper, "bench": _cmd_bench}
+COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "play": _cmd_play, "scenarios": _cmd_scenarios,
+            "design": _cmd_design, "paper": _cmd_paper, "bench": _cmd_bench}
 
 
 def one_line(message: str) -> str:

@@ -1,0 +1,238 @@
+"""Replay a recorded run as ``ros2 bag play`` does: a bag's messages on their topics, with their
+recorded QoS, in a ROS domain of their own, at ``rate`` times real time.
+
+Messages go out in log-time order (the bag's log times are sim time: step ``k`` at ``k·T``), each
+as the CDR bytes the bag holds (a serialised publish, nothing decoded), ``(log time - first log
+time) / rate`` of wall time after the start of the pass. With ``clock_Hz`` the player publishes
+``/clock`` itself, the time of the message being played, that often (the recorded ``/clock`` is
+then not played, so ``/clock`` has one publisher). Every message played is also handed to the
+taps (a Foxglove server).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from ck_contract import cdr
+from ck_contract import topics as t
+from ck_contract.errors import BagError, CkDriveError
+from ck_drive.bag_writer import MAGIC
+from ck_drive.taps import Tap
+
+CLOCK_TYPE = t.CLOCK_MSG
+
+
+@dataclass(frozen=True)
+class PlayedTopic:
+    """A topic of the bag to play: name, type and the QoS its recorded publisher offered."""
+
+    name: str
+    msg_type: str
+    qos: dict[str, Any]
+
+
+def _qos_of(channel_metadata: dict[str, str]) -> dict[str, Any]:
+    """History, depth, reliability and durability of the first publisher in a channel's
+    ``offered_qos_profiles`` (rosbag2's YAML); rosbag2's defaults where there is none."""
+    profiles = yaml.safe_load(channel_metadata.get("offered_qos_profiles", "") or "[]") or []
+    first = profiles[0] if isinstance(profiles, list) and profiles and isinstance(profiles[0], dict) else {}
+    return {
+        "history": str(first.get("history", "keep_last")),
+        "depth": int(first.get("depth", 10)),
+        "reliability": str(first.get("reliability", "reliable")),
+        "durability": str(first.get("durability", "volatile")),
+    }
+
+
+class Bag:
+    """An MCAP bag opened for playing; :class:`BagError` when it is not one or has no summary."""
+
+    def __init__(self, path: str | Path) -> None:
+        from mcap.exceptions import McapError
+        from mcap.reader import make_reader
+
+        self.path = Path(path)
+        try:
+            with open(self.path, "rb") as f:
+                head = f.read(len(MAGIC))
+        except OSError as exc:
+            raise BagError(f"bag {str(path)!r} cannot be read: {exc.strerror}") from None
+        if head != MAGIC:
+            raise BagError(f"bag {str(path)!r} is not an MCAP file; allowed: a .mcap bag that ckdrive run wrote")
+        self._make_reader = make_reader
+        try:
+            with open(self.path, "rb") as f:
+                summary = make_reader(f).get_summary()
+        except (McapError, ValueError, EOFError) as exc:
+            raise BagError(f"bag {str(path)!r} does not read: {exc}") from None
+        if summary is None:
+            raise BagError(f"bag {str(path)!r} has no summary (a run that was killed?); allowed: a closed bag")
+        self.topics = {
+            channel.topic: PlayedTopic(
+                channel.topic, summary.schemas[channel.schema_id].name, _qos_of(channel.metadata))
+            for channel in summary.channels.values()
+        }
+        counts = summary.statistics.channel_message_counts if summary.statistics else {}
+        self.counts = {channel.topic: counts.get(channel.id, 0) for channel in summary.channels.values()}
+
+    def select(self, names: Sequence[str] | None) -> list[PlayedTopic]:
+        """The topics ``names`` (all when None); :class:`BagError` naming one the bag lacks."""
+        if names is None:
+            return list(self.topics.values())
+        for name in names:
+            if name not in self.topics:
+                raise BagError(f"--topics {name!r}: no such topic in {str(self.path)!r}; "
+                               f"allowed: {', '.join(sorted(self.topics))}")
+        return [self.topics[name] for name in dict.fromkeys(names)]
+
+    def messages(self, topics: Sequence[str]) -> Iterator[tuple[str, int, bytes]]:
+        """``(topic, log time ns, CDR bytes)`` of the messages of ``topics``, in log-time order."""
+        with open(self.path, "rb") as f:
+            reader = self._make_reader(f)
+            for _schema, channel, message in reader.iter_messages(topics=list(topics), log_time_order=True):
+                yield channel.topic, message.log_time, message.data
+
+
+def message_class(msg_type: str) -> Any:
+    """The rclpy class of ``pkg/msg/Type``; :class:`BagError` when it is not installed."""
+    package, _, name = msg_type.partition("/msg/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError):
+        raise BagError(f"message type {msg_type!r} of the bag is not installed here") from None
+
+
+def qos_profile(qos: dict[str, Any]) -> Any:
+    """The rclpy QoSProfile of a :class:`PlayedTopic`'s QoS."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_ALL if qos["history"] == "keep_all" else HistoryPolicy.KEEP_LAST,
+        depth=max(1, qos["depth"]),
+        reliability=(ReliabilityPolicy.BEST_EFFORT if qos["reliability"] == "best_effort"
+                     else ReliabilityPolicy.RELIABLE),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if qos["durability"] == "transient_local"
+                    else DurabilityPolicy.VOLATILE),
+    )
+
+
+@dataclass
+class PlayOptions:
+    """How to play: ``rate`` (× real time, > 0), which topics (None: all), loop, own ``/clock``
+    (Hz, None: not), seconds to wait before each pass."""
+
+    rate: float = 1.0
+    topics: Sequence[str] | None = None
+    loop: bool = False
+    clock_Hz: float | None = None
+    delay_s: float = 0.0
+
+    def check(self) -> None:
+        """:class:`CkDriveError` naming the first bad option."""
+        if not self.rate > 0 or self.rate == float("inf"):
+            raise CkDriveError(f"--rate {self.rate!r}; allowed: a number > 0 (1 = real time)")
+        if self.clock_Hz is not None and not 0 < self.clock_Hz < float("inf"):
+            raise CkDriveError(f"--clock {self.clock_Hz!r}; allowed: a frequency in Hz > 0")
+        if not 0 <= self.delay_s < float("inf"):
+            raise CkDriveError(f"--delay {self.delay_s!r}; allowed: seconds >= 0")
+
+
+Publish = Callable[[str, int, bytes], None]
+
+
+def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Publish,
+              clock_ns: Callable[[], int] = time.monotonic_ns, sleep_s: Callable[[float], None] = time.sleep) -> int:
+    """One pass over the bag: ``publish(topic, log time ns, data)`` of every message of ``topics``
+    at its wall time, and of ``/clock`` every 1/clock_Hz when asked. Returns the messages played."""
+    start_ns: int | None = None
+    first_log_ns = 0
+    clock_every_ns = None if options.clock_Hz is None else round(1e9 / options.clock_Hz)
+    next_clock_ns = 0
+    played = 0
+    for topic, log_ns, data in bag.messages(topics):
+        if start_ns is None:
+            start_ns, first_log_ns = clock_ns(), log_ns
+        due_ns = start_ns + round((log_ns - first_log_ns) / options.rate)
+        while True:
+            now = clock_ns()
+            if clock_every_ns is not None and now >= start_ns + next_clock_ns:
+                sim_ns = first_log_ns + round((now - start_ns) * options.rate)
+                publish(t.CLOCK, min(sim_ns, log_ns), cdr.encode_clock(min(sim_ns, log_ns)))
+                next_clock_ns += clock_every_ns
+                continue
+            wake = due_ns if clock_every_ns is None else min(due_ns, start_ns + next_clock_ns)
+            if now >= due_ns:
+                break
+            sleep_s((wake - now) / 1e9)
+        publish(topic, log_ns, data)
+        played += 1
+    return played
+
+
+def play(
+    path: str | Path, options: PlayOptions, taps: Sequence[Tap] = (), announce: Callable[[str], None] = print
+) -> int:
+    """Play the bag at ``path`` in a domain of its own (printed through ``announce``); returns the
+    messages played. Bad options and bags are refused before any node starts."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from ck_drive.domains import DomainLease
+
+    options.check()
+    bag = Bag(path)
+    chosen = bag.select(options.topics)
+    if options.clock_Hz is not None:
+        chosen = [topic for topic in chosen if topic.name != t.CLOCK]
+    classes = {topic.name: message_class(topic.msg_type) for topic in chosen}
+    lease = DomainLease()
+    context = Context()
+    try:
+        os.environ.update(lease.env())
+        rclpy.init(context=context, domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node("ckdrive_player", context=context)
+        try:
+            publishers = {topic.name: node.create_publisher(classes[topic.name], topic.name, qos_profile(topic.qos))
+                          for topic in chosen}
+            if options.clock_Hz is not None:
+                publishers[t.CLOCK] = node.create_publisher(
+                    message_class(CLOCK_TYPE), t.CLOCK, qos_profile(_qos_of({})))
+            for tap in taps:
+                for topic in chosen:
+                    tap.add_topic(topic.name, topic.msg_type)
+                if options.clock_Hz is not None:
+                    tap.add_topic(t.CLOCK, CLOCK_TYPE)
+            announce(f"domain: {lease.domain_id}")
+            announce(f"playing {str(path)!r}: {sum(bag.counts[x.name] for x in chosen)} messages on "
+                     f"{len(chosen)} topics at {options.rate:g}x real time{', looping' if options.loop else ''}")
+
+            def publish(topic: str, log_ns: int, data: bytes) -> None:
+                publishers[topic].publish(data)
+                for tap in taps:
+                    tap.message(topic, log_ns, data)
+
+            played = 0
+            while True:
+                time.sleep(options.delay_s)
+                played += play_pass(bag, [x.name for x in chosen], options, publish)
+                if not options.loop:
+                    break
+            from rclpy.duration import Duration
+
+            for publisher in publishers.values():
+                publisher.wait_for_all_acked(Duration(seconds=2.0))
+            return played
+        finally:
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        lease.release()

@@ -1,0 +1,92 @@
+"""``ckdrive play``: a subscriber in the printed domain receives every message of the chosen topics,
+in order, with the bag's bytes; bad input is refused before anything starts."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from helpers import CKDRIVE, messages_by_topic
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ck_contract import messages
+from ck_contract import topics as t
+from ck_drive.direct import resolved
+from ck_drive.run_spec import prepare
+from ck_drive.runner import execute
+
+CHOSEN = (resolved(t.PLANT_STATE), resolved(t.MASTER_TORQUE), t.CLOCK)
+DELAY_S = 8.0  # what the player waits before its first message: the subscriber's discovery
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    spec = prepare("step", executor="direct", bag_path=tmp_path_factory.mktemp("play") / "step.mcap")
+    return execute(spec, show_progress=False).bag_path
+
+
+def test_a_subscriber_gets_every_message_of_the_chosen_topics_in_order(
+    bag: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    player = subprocess.Popen([CKDRIVE, "play", str(bag), "--rate", "5", "--delay", str(DELAY_S), "--topics", *CHOSEN],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        first = player.stdout.readline().strip() if player.stdout else ""
+        assert first.startswith("domain: "), (first, player.stderr.read() if player.stderr else "")
+        monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        context = Context()
+        rclpy.init(context=context, domain_id=int(first.split()[1]), signal_handler_options=SignalHandlerOptions.NO)
+        received: dict[str, list[bytes]] = {topic: [] for topic in CHOSEN}
+        try:
+            node = rclpy.create_node("listener", context=context)
+            for topic in CHOSEN:
+                node.create_subscription(messages.TOPIC_CLASSES[topic.removeprefix("/ck/")], topic,
+                                         received[topic].append, messages.LOCKSTEP_QOS, raw=True)
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            give_up = time.monotonic() + DELAY_S + 60.0
+            while player.poll() is None and time.monotonic() < give_up:
+                executor.spin_once(timeout_sec=0.05)
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            executor.shutdown()
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+        out, err = player.communicate(timeout=30)
+    finally:
+        if player.poll() is None:
+            player.kill()
+            player.communicate()
+    assert player.returncode == 0, err
+    assert "played 1500 messages" in out
+    recorded = messages_by_topic(bag)
+    for topic in CHOSEN:
+        assert received[topic] == [data for _, data in recorded[topic]], topic
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--topics", "/ck/nope"), "--topics '/ck/nope': no such topic"),
+    (("--rate", "0"), "--rate 0.0; allowed: a number > 0"),
+])
+def test_bad_options_are_refused_on_one_line(bag: Path, args: tuple[str, ...], message: str) -> None:
+    done = subprocess.run([CKDRIVE, "play", str(bag), *args], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    assert len(done.stderr.strip().splitlines()) == 1 and message in done.stderr
+    assert "domain" not in done.stdout
+
+
+def test_a_file_that_is_not_mcap_is_refused(tmp_path: Path) -> None:
+    fake = tmp_path / "run.mcap"
+    fake.write_bytes(b"not a bag at all")
+    done = subprocess.run([CKDRIVE, "play", str(fake)], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    assert done.stderr.strip() == (
+        f"error: bag {str(fake)!r} is not an MCAP file; allowed: a .mcap bag that ckdrive run wrote")
+    assert sorted(tmp_path.iterdir()) == [fake]
