@@ -70,3 +70,15 @@ def test_bad_configurations_are_refused_before_any_run(kwargs, match):
     config = {"rates_Hz": [1000], "repeats": 1, "duration_s": 0.2, "executors": ["direct"], **kwargs}
     with pytest.raises(CkDriveError, match=match):
         run_bench(**config)
+
+
+def test_paced_runs_report_their_misses_and_jitter_from_the_bag():
+    result = run_bench(rates_Hz=[], repeats=1, duration_s=0.2, executors=["direct"], realtime_priorities=[0])
+    assert result["results"] == []
+    (paced,) = result["paced"]
+    assert (paced["executor"], paced["realtime_priority"], paced["pace"]) == ("direct", 0, 1.0)
+    assert paced["released_steps"] == 200
+    assert 0 <= paced["deadline_misses"] <= 200
+    assert 0 <= paced["jitter_median_ms"] <= paced["jitter_p99_ms"] <= paced["jitter_max_ms"]
+    assert "paced    direct --pace 1 at 1000 Hz, ordinary scheduling" in format_bench(result)
+    json.dumps(result)

@@ -23,7 +23,7 @@ from ck_analysis.signals import RunSignals, extract_signals, find_topic, run_inf
 from ck_contract import topics as t
 from ck_contract.derived import derive
 from ck_contract.errors import CkDriveError, ScenarioError
-from ck_contract.pacing import parse_held
+from ck_contract.pacing import status_summary
 from ck_contract.params import Params
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
@@ -332,7 +332,7 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
     notes: list[str] = []
     if "pacing_pace" in status:
         try:
-            result["pacing"] = pacing_result(status)
+            result["pacing"] = status_summary(status)
         except ValueError as exc:
             notes.append(f"pacing: the run_status entries do not read: {exc}")
     if "groups" not in analysis:
@@ -356,29 +356,6 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
     result.update(run.tables)
     result["notes"] = notes
     return result
-
-
-def pacing_result(status: Mapping[str, str]) -> dict[str, Any]:
-    """The pacing of a paced run from its ``run_status`` (``pacing_*``, see ck_contract.pacing):
-    factor, policy, steps released, deadline misses (count and % of the released steps), worst
-    lateness and release jitter median / p99 / max (ms), held steps and the list of them."""
-    released = int(status.get("pacing_released_steps", "0"))
-    misses = int(status.get("pacing_deadline_misses", "0"))
-    out: dict[str, Any] = {
-        "pace": float(status["pacing_pace"]),
-        "on_deadline_miss": status.get("pacing_on_deadline_miss", ""),
-        "released_steps": released,
-        "deadline_misses": misses,
-        "deadline_miss_pct": 100.0 * misses / released if released else math.nan,
-        "worst_lateness_ms": int(status.get("pacing_worst_lateness_ns", "0")) / 1e6,
-        "held_steps": int(status.get("pacing_held_steps", "0")),
-        "held": [[k, list(topics)] for k, topics in parse_held(status.get("pacing_held", ""))],
-    }
-    for name in ("median", "p99", "max"):
-        value = status.get(f"pacing_jitter_{name}_ns")
-        if value is not None:
-            out[f"jitter_{name}_ms"] = int(value) / 1e6
-    return out
 
 
 def analyze_bag(path: str | Path) -> dict[str, Any]:

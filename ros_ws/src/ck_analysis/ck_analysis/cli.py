@@ -93,6 +93,10 @@ def _parser() -> argparse.ArgumentParser:
     be.add_argument("--rates", default="1000,2000,4000", help="control rates in Hz")
     be.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     be.add_argument("--executors", default="direct,composed,processes")
+    be.add_argument("--realtime-priorities", default="0,10", metavar="P,P",
+                    help="paced runs (--pace 1, 1 kHz) with each SCHED_FIFO priority (0: ordinary scheduling); "
+                         "'' for none")
+    be.add_argument("--paced-only", action="store_true", help="only the paced runs")
     return ap
 
 
@@ -185,8 +189,9 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     from ck_drive.bench import format_bench, run_bench
 
     result = run_bench(
-        rates_Hz=[int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
+        rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
         executors=a.executors.split(","),
+        realtime_priorities=[int(p) for p in a.realtime_priorities.split(",") if p.strip()],
     )
     print(format_bench(result))
     if a.json:

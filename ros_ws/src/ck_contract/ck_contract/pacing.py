@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping
+from typing import Any
 
 from ck_contract.cdr import DiagnosticValues
 
@@ -181,4 +182,28 @@ def status_fields(reports: list[Mapping[str, str]]) -> dict[str, str]:
     held = ";".join(filter(None, (r.get("held", "") for r in reports)))
     out = {f"pacing_{key}": value for key, value in last.items() if key not in ("held", "step", "final")}
     out["pacing_held"] = held
+    return out
+
+
+def status_summary(status: Mapping[str, str]) -> dict[str, Any]:
+    """The pacing of a paced run from its ``run_status`` (:func:`status_fields`): factor, policy,
+    steps released, deadline misses (count, and % of the released steps), worst lateness and
+    release jitter median / p99 / max (ms), held steps and the list of them. ValueError when an
+    entry does not read."""
+    released = int(status.get("pacing_released_steps", "0"))
+    misses = int(status.get("pacing_deadline_misses", "0"))
+    out: dict[str, Any] = {
+        "pace": float(status["pacing_pace"]),
+        "on_deadline_miss": status.get("pacing_on_deadline_miss", ""),
+        "released_steps": released,
+        "deadline_misses": misses,
+        "deadline_miss_pct": 100.0 * misses / released if released else math.nan,
+        "worst_lateness_ms": int(status.get("pacing_worst_lateness_ns", "0")) / 1e6,
+        "held_steps": int(status.get("pacing_held_steps", "0")),
+        "held": [[k, list(topics)] for k, topics in parse_held(status.get("pacing_held", ""))],
+    }
+    for name in ("median", "p99", "max"):
+        value = status.get(f"pacing_jitter_{name}_ns")
+        if value is not None:
+            out[f"jitter_{name}_ms"] = int(value) / 1e6
     return out

@@ -22,6 +22,12 @@ Numbers of one measurement (:func:`measure`):
 
 The floor of an executor (:mod:`ck_drive.floor`) is measured the same way; ``floor_ratio`` is
 ``us_per_step`` of the run over that of its floor (minimum over the repeats of each).
+
+Paced runs (:func:`measure_paced`): the same scenario at :data:`PACE_RATE_HZ` with ``--pace 1``,
+run as ``ckdrive run`` runs it (:func:`ck_drive.runner.execute`), once with ordinary scheduling
+and once with ``lockstep.realtime_priority`` set; their deadline misses and release jitter come
+from the bag's ``run_status`` (:func:`ck_contract.pacing.status_summary`). The target:
+``processes`` misses fewer than :data:`MISS_TARGET_PCT` % of its deadlines.
 """
 
 from __future__ import annotations
@@ -48,6 +54,9 @@ VARIANTS = ("model", "floor")
 STATS = ("rtf_whole", "rtf_stepping", "us_per_step", "cpu_us_per_step", "startup_s", "rss_launcher_MB",
          "rss_node_MB")
 _KIB_PER_MIB = 1024
+PACE_RATE_HZ = 1000
+MISS_TARGET_PCT = 1.0
+"""Target: ``processes`` at ``--pace 1``, 1 kHz, misses fewer than this % of its deadlines."""
 
 
 def substeps_for(rate_Hz: int) -> int:
@@ -150,17 +159,46 @@ def measure(executor: str, variant: str, rate_Hz: int, duration_s: float, folder
     }
 
 
+def measure_paced(executor: str, duration_s: float, priority: int, folder: Path) -> dict[str, Any]:
+    """One run at ``--pace 1``, :data:`PACE_RATE_HZ`, SCHED_FIFO ``priority`` (0: ordinary
+    scheduling), as ``ckdrive run`` runs it; its pacing from the bag's ``run_status``."""
+    from mcap.reader import make_reader
+
+    from ck_contract.pacing import status_summary
+    from ck_contract.scenarios import builtin_scenario
+    from ck_drive.run_spec import prepare
+    from ck_drive.runner import execute
+
+    scenario_file = folder / "scenario.json"
+    scenario_file.write_text(json.dumps({**builtin_scenario(SCENARIO), "duration_s": duration_s}), encoding="utf-8")
+    spec = prepare(SCENARIO, executor=executor, scenario_file=str(scenario_file), bag_path=folder / "run.mcap",
+                   overrides={"control.period_s": 1.0 / PACE_RATE_HZ, "plant.substeps": substeps_for(PACE_RATE_HZ),
+                              "lockstep.pace": 1.0, "lockstep.realtime_priority": priority})
+    outcome = execute(spec, show_progress=False)
+    with open(outcome.bag_path, "rb") as f:
+        status = next(m.metadata for m in make_reader(f).iter_metadata() if m.name == "run_status")
+    pacing = status_summary(status)
+    del pacing["held"]
+    return {"executor": executor, "realtime_priority": priority, "load_average_1min": os.getloadavg()[0],
+            "wall_s": outcome.wall_s, **pacing}
+
+
+def _child(request: dict[str, Any]) -> dict[str, Any]:
+    """The JSON a fresh interpreter running ``python -m ck_drive.bench REQUEST`` printed last."""
+    done = subprocess.run([sys.executable, "-m", "ck_drive.bench", json.dumps(request)],
+                          capture_output=True, text=True, check=False)
+    if done.returncode != 0:
+        lines = (done.stderr or done.stdout).strip().splitlines()
+        raise CkDriveError(f"bench run {request} failed: {lines[-1] if lines else f'exit code {done.returncode}'}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
 def _measure_in_child(executor: str, variant: str, rate_Hz: int, duration_s: float) -> dict[str, Any]:
     """:func:`measure` in a fresh interpreter, plus ``whole_s`` and ``rtf_whole``."""
     request = {"executor": executor, "variant": variant, "rate_Hz": rate_Hz, "duration_s": duration_s}
     start = time.monotonic()
-    done = subprocess.run([sys.executable, "-m", "ck_drive.bench", json.dumps(request)],
-                          capture_output=True, text=True, check=False)
+    result = _child(request)
     whole_s = time.monotonic() - start
-    if done.returncode != 0:
-        lines = (done.stderr or done.stdout).strip().splitlines()
-        raise CkDriveError(f"bench run {request} failed: {lines[-1] if lines else f'exit code {done.returncode}'}")
-    result = json.loads(done.stdout.strip().splitlines()[-1])
     return {**request, **result, "whole_s": whole_s, "rtf_whole": result["sim_s"] / whole_s}
 
 
@@ -172,8 +210,10 @@ def _summary(runs: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
     }
 
 
-def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: list[str]) -> dict[str, Any]:
-    """Measure every executor at every rate ``repeats`` times, each with its floor.
+def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: list[str],
+              realtime_priorities: list[int] | None = None) -> dict[str, Any]:
+    """Measure every executor at every rate ``repeats`` times, each with its floor; then, for each
+    of ``realtime_priorities`` (none: no paced runs), every executor paced (:func:`measure_paced`).
 
     Returns ``machine`` (CPUs, load), ``config``, every single measurement in ``runs`` and, per
     executor and rate, ``results``: the min/median/max of each number for the run (``model``) and
@@ -185,9 +225,12 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
     unknown = sorted(set(executors) - set(EXECUTORS))
     if unknown or not executors:
         raise CkDriveError(f"executors {unknown or executors!r}; allowed: {', '.join(EXECUTORS)}")
-    if repeats < 1 or duration_s <= 0 or not rates_Hz or min(rates_Hz) <= 0:
+    priorities = list(realtime_priorities or [])
+    if repeats < 1 or duration_s <= 0 or (rates_Hz and min(rates_Hz) <= 0) or not (rates_Hz or priorities):
         raise CkDriveError(f"repeats {repeats}, duration {duration_s} s, rates {rates_Hz} Hz; allowed: "
-                           "repeats >= 1, duration > 0, one or more rates > 0")
+                           "repeats >= 1, duration > 0, rates > 0 (none only with paced runs)")
+    if any(not 0 <= p <= 99 for p in priorities):
+        raise CkDriveError(f"real-time priorities {priorities}; allowed: 0 (ordinary scheduling) .. 99")
     runs: list[dict[str, Any]] = []
     results: list[dict[str, Any]] = []
     for executor in executors:
@@ -200,7 +243,10 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
                 "executor": executor, "rate_Hz": rate_Hz, "substeps": substeps_for(rate_Hz), **summary,
                 "floor_ratio": summary["model"]["us_per_step"]["min"] / summary["floor"]["us_per_step"]["min"],
             })
+    paced = [_child({"paced": True, "executor": executor, "duration_s": duration_s, "priority": priority})
+             for priority in priorities for executor in executors]
     return {
+        "paced": paced,
         "machine": {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": sys.version.split()[0]},
         "config": {"scenario": SCENARIO, "duration_s": duration_s, "repeats": repeats, "rates_Hz": list(rates_Hz),
                    "executors": list(executors), "substep_rate_Hz": SUBSTEP_RATE_HZ},
@@ -228,6 +274,24 @@ def _table_row(row: dict[str, Any]) -> dict[str, str]:
     }
 
 
+def _paced_lines(paced: list[dict[str, Any]]) -> list[str]:
+    """The paced runs as lines, and the target check of ``processes``."""
+    lines = []
+    for run in paced:
+        lines.append(
+            f"paced {run['executor']:>9} --pace 1 at {PACE_RATE_HZ} Hz, "
+            f"{'SCHED_FIFO ' + str(run['realtime_priority']) if run['realtime_priority'] else 'ordinary scheduling'}: "
+            f"{run['deadline_misses']} of {run['released_steps']} deadlines missed ({run['deadline_miss_pct']:.2f} %), "
+            f"worst {run['worst_lateness_ms']:.3f} ms; jitter median {run['jitter_median_ms']:.3f} / "
+            f"p99 {run['jitter_p99_ms']:.3f} / max {run['jitter_max_ms']:.3f} ms (load {run['load_average_1min']:.1f})")
+    for run in paced:
+        if run["executor"] == "processes":
+            met = "met" if run["deadline_miss_pct"] < MISS_TARGET_PCT else "NOT met"
+            lines.append(f"target processes --pace 1, {PACE_RATE_HZ} Hz, misses < {MISS_TARGET_PCT:g} % "
+                         f"(priority {run['realtime_priority']}): {run['deadline_miss_pct']:.2f} %, {met}")
+    return lines
+
+
 def format_bench(result: dict[str, Any]) -> str:
     """The results of :func:`run_bench` as a text table, with the conditions they were measured in."""
     rows = [_table_row(row) for row in result["results"]]
@@ -241,6 +305,7 @@ def format_bench(result: dict[str, Any]) -> str:
         f"{machine['cpus']} CPUs, load average {machine['load_average_1min']:.1f}. RTF = simulated s / wall s "
         "(whole: interpreter start to exit; stepping: first to last step)."
     )
+    lines += _paced_lines(result.get("paced", []))
     return "\n".join(lines)
 
 
@@ -248,7 +313,10 @@ def main(argv: list[str] | None = None) -> None:
     """``python -m ck_drive.bench REQUEST_JSON``: one :func:`measure`, printed as JSON on stdout's last line."""
     request = json.loads((sys.argv if argv is None else argv)[1])
     with tempfile.TemporaryDirectory(prefix="ckdrive-bench-") as folder:
-        result = measure(**request, folder=Path(folder))
+        if request.pop("paced", False):
+            result = measure_paced(**request, folder=Path(folder))
+        else:
+            result = measure(**request, folder=Path(folder))
     print(json.dumps(result), flush=True)
 
 
