@@ -57,6 +57,14 @@ CASES = [
     ("bag path not .mcap", lambda d: ["--bag", str(d / "x.bag")], ".mcap"),
     ("scenario file not JSON", lambda d: ["--scenario-file", _yaml(d, "{not json", "s.json")], "JSON"),
     ("force table with gaps", lambda d: ["--scenario-file", _gappy_table_scenario(d)], "forces.csv"),
+    ("negative pace", lambda d: ["--pace", "-1"], "--pace -1.0; allowed: a number >= 0"),
+    ("infinite pace", lambda d: ["--pace", "inf"], "--pace inf"),
+    ("negative pace parameter", lambda d: ["--set", "lockstep.pace=-0.5"], "lockstep.pace"),
+    ("unknown deadline-miss policy", lambda d: ["--set", "lockstep.on_deadline_miss=skip"],
+     "lockstep.on_deadline_miss"),
+    ("real-time priority out of range", lambda d: ["--set", "lockstep.realtime_priority=100"],
+     "lockstep.realtime_priority"),
+    ("Foxglove port out of range", lambda d: ["--foxglove", "70000"], "--foxglove port 70000; allowed: 1..65535"),
 ]
 
 
@@ -95,3 +103,21 @@ def test_bad_input_is_refused_before_anything_runs(
     assert "Traceback" not in err
     assert list(bags.iterdir()) == [], "a refused run must not leave a bag"
     assert not list(tmp_path.rglob("*.mcap*"))
+
+
+def test_sched_fifo_refused_to_this_user_is_a_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def refuse(*_args: object) -> None:
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "sched_setscheduler", refuse)
+    bag = tmp_path / "run.mcap"
+    code = main(["run", "step", "--no-progress", "--bag", str(bag), "--pace", "1",
+                 "--set", "lockstep.realtime_priority=10"])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert err.strip().splitlines() == [
+        "error: parameter 'lockstep.realtime_priority' = 10: this user may not use SCHED_FIFO "
+        "(needs CAP_SYS_NICE or an rtprio limit); allowed: 0 (ordinary scheduling)"]
+    assert list(tmp_path.iterdir()) == []

@@ -44,7 +44,8 @@ def fifo_scheduling(priority: int) -> Iterator[None]:
             _set(tid, os.SCHED_FIFO, priority)
     except PermissionError:
         for tid, (policy, old) in before.items():
-            _set(tid, policy, old)
+            with suppress(PermissionError):  # what was not changed needs no change back
+                _set(tid, policy, old)
         raise ParameterError(
             f"parameter 'lockstep.realtime_priority' = {priority}: this user may not use SCHED_FIFO "
             "(needs CAP_SYS_NICE or an rtprio limit); allowed: 0 (ordinary scheduling)"
