@@ -282,6 +282,13 @@ def _string(data: bytes | memoryview, offset: int) -> tuple[str, int]:
     return str(raw[:-1], "utf-8"), start + length
 
 
+def _count(data: bytes | memoryview, offset: int) -> tuple[int, int]:
+    """Element count of the sequence at absolute ``offset`` (4-aligned first); it and the offset after it."""
+    offset += -offset % 4
+    (count,) = _UINT32.unpack_from(data, offset)
+    return count, offset + _UINT32.size
+
+
 def _float64s(data: bytes | memoryview, offset: int) -> tuple[tuple[float, ...], int]:
     """float64 sequence whose count is at absolute ``offset``; its values and the offset after it."""
     offset += -offset % 4
@@ -333,9 +340,7 @@ class JointStateDecoder:
     def _parse_prefix(self, data: bytes | memoryview) -> int:
         """Parse frame id and names, remember their bytes; the offset after them."""
         self._frame_id, offset = _string(data, _FRAME_OFFSET)
-        offset += -offset % 4
-        (count,) = _UINT32.unpack_from(data, offset)
-        offset += _UINT32.size
+        count, offset = _count(data, offset)
         names = []
         for _ in range(count):
             name, offset = _string(data, offset)
@@ -440,17 +445,14 @@ def decode_diagnostic(data: bytes | memoryview) -> DiagnosticValues:
         _check_encapsulation(data)
         sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
         _frame, offset = _string(data, _FRAME_OFFSET)
-        offset += -offset % 4
-        (count,) = _UINT32.unpack_from(data, offset)
+        count, offset = _count(data, offset)
         if count < 1:
             raise ValueError("no status in the array")
-        (level,) = struct.unpack_from("<B", data, offset + _UINT32.size)
-        name, offset = _string(data, offset + _UINT32.size + 1)
+        (level,) = struct.unpack_from("<B", data, offset)
+        name, offset = _string(data, offset + 1)
         message, offset = _string(data, offset)
         hardware_id, offset = _string(data, offset)
-        offset += -offset % 4
-        (n_values,) = _UINT32.unpack_from(data, offset)
-        offset += _UINT32.size
+        n_values, offset = _count(data, offset)
         values = []
         for _ in range(n_values):
             key, offset = _string(data, offset)
