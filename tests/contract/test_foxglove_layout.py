@@ -30,7 +30,10 @@ def test_every_panel_reads_a_recorded_topic_or_the_layouts_own_script() -> None:
     found = panels(doc["content"])
     assert [p["panelType"] for p in found].count("Plot") == 4
     paths = [s["value"] for p in found if p["panelType"] == "Plot" for s in p["config"]["paths"]]
-    paths += [p["config"].get("topicToRender") or p["config"]["topicPath"] for p in found if p["panelType"] != "Plot"]
+    paths += [p["config"].get("topicToRender") or p["config"]["topicPath"] for p in found
+              if p["panelType"] in ("DiagnosticsDetail", "RawMessages")]
+    assert sorted(p["panelType"] for p in found if p["panelType"] != "Plot") == [
+        "DiagnosticsDetail", "Parameters", "RawMessages"]
     for path in paths:
         name = re.match(r"^(/[\w/]+?)(?:\.|$)", path).group(1)
         assert name in recorded | {ERROR_TOPIC}, path

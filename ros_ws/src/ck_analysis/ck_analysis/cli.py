@@ -31,13 +31,13 @@ def _add_foxglove_arg(p: argparse.ArgumentParser, what: str) -> None:
                    help=f"{what} (Foxglove WebSocket on {DEFAULT_HOST}, port {DEFAULT_PORT} by default)")
 
 
-def _foxglove_tap(port: int | None) -> list:
-    """The Foxglove server of ``--foxglove PORT`` (started), or none."""
+def _foxglove_tap(port: int | None, parameters: dict | None = None) -> list:
+    """The Foxglove server of ``--foxglove PORT`` (started) with the run's ``parameters``, or none."""
     if port is None:
         return []
     from ck_drive.foxglove_tap import FoxgloveTap
 
-    tap = FoxgloveTap(port)
+    tap = FoxgloveTap(port, parameters=parameters)
     print(f"foxglove: {tap.url}", flush=True)
     return [tap]
 
@@ -112,7 +112,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         overrides["lockstep.pace"] = a.pace
     spec = prepare(a.scenario, drive=a.drive, executor=a.executor, params_file=a.params,
                    overrides=overrides, scenario_file=a.scenario_file, bag_path=a.bag)
-    taps = _foxglove_tap(a.foxglove)
+    taps = _foxglove_tap(a.foxglove, spec.params)
     try:
         outcome = execute(spec, show_progress=not a.no_progress, taps=taps)
     finally:
@@ -147,8 +147,9 @@ def _cmd_play(a: argparse.Namespace) -> int:
 
     options = PlayOptions(rate=a.rate, topics=a.topics, loop=a.loop, clock_Hz=a.clock, delay_s=a.delay)
     options.check()
-    Bag(a.bag).select(a.topics)  # a bad bag or topic is refused before the server starts
-    taps = _foxglove_tap(a.foxglove)
+    bag = Bag(a.bag)
+    bag.select(a.topics)  # a bad bag or topic is refused before the server starts
+    taps = _foxglove_tap(a.foxglove, bag.parameters() if a.foxglove is not None else None)
     try:
         played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True))
     finally:

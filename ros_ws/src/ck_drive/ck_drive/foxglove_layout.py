@@ -90,7 +90,7 @@ def _force(name: str) -> str:
 
 def layout() -> fl.Layout:
     """Four plots (position error; mesh forces and preload; cutting force and DOB estimate;
-    torque commands) and the run's events (the paced plant's reports)."""
+    torque commands), the run's events (the paced plant's reports) and its parameters (live)."""
     plots = [
         _plot("Position error", "µm", [(f"{ERROR_TOPIC}.servo_error_um", "servo error (scale)"),
                                         (f"{ERROR_TOPIC}.tool_error_um", "tool error")]),
@@ -107,6 +107,7 @@ def layout() -> fl.Layout:
             topic_to_render=topic(pacing.PACING_TOPIC), selected_name=pacing.REPORT_NAME, selected_hardware_id=""))),
         fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(config=fl.RawMessagesConfig(
             topic_path=topic(pacing.PACING_TOPIC), expansion="all"))),
+        fl.SplitItem(proportion=1, content=fl.ParametersPanel(title="Run parameters")),
     ])
     grid = fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="row", items=[

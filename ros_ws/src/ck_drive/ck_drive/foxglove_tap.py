@@ -5,15 +5,19 @@ the topic's ``ros2msg`` schema (the complete definition the bag stores) and mess
 ``cdr``; each message is logged as the CDR bytes the recorder received, its log time the bag's
 (sim time, ns). It is a :class:`ck_drive.taps.Tap`: the SDK queues each message for the clients
 connected and drops what a slow client cannot take, so a viewer never holds the run back.
+
+With ``parameters`` the server also has the Parameters capability: a client (Foxglove's
+Parameters panel) reads the run's parameters, by their flat names (``carriage.mass_kg``); they are
+read-only here, a set request gets the values back unchanged.
 """
 
 from __future__ import annotations
 
 import errno
 import socket
+from collections.abc import Mapping
 
 import foxglove
-
 from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import MESSAGE_ENCODING, SCHEMA_ENCODING, message_definition
 
@@ -40,15 +44,39 @@ def check_port(host: str, port: int) -> None:
         probe.close()
 
 
-class FoxgloveTap:
-    """A Foxglove WebSocket server on ``host:port`` serving every topic it is given."""
+class _ReadOnlyParameters(foxglove.ServerListener):
+    """Answers parameter requests with the run's parameters; changes none."""
 
-    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST) -> None:
+    def __init__(self, parameters: Mapping[str, bool | int | float | str]) -> None:
+        self._parameters = dict(parameters)
+
+    def _values(self, names: list[str]) -> list[foxglove.Parameter]:
+        wanted = names or sorted(self._parameters)
+        return [foxglove.Parameter(name, value=self._parameters[name]) for name in wanted if name in self._parameters]
+
+    def on_get_parameters(self, client: object, param_names: list[str], request_id: str | None = None) -> list:
+        """The values of ``param_names`` (every parameter when empty)."""
+        return self._values(param_names)
+
+    def on_set_parameters(self, client: object, parameters: list, request_id: str | None = None) -> list:
+        """Nothing is changed: the current values of the parameters named."""
+        return self._values([parameter.name for parameter in parameters])
+
+
+class FoxgloveTap:
+    """A Foxglove WebSocket server on ``host:port`` serving every topic it is given, and
+    ``parameters`` (flat name -> value) when given."""
+
+    def __init__(self, port: int = DEFAULT_PORT, host: str = DEFAULT_HOST,
+                 parameters: Mapping[str, bool | int | float | str] | None = None) -> None:
         check_port(host, port)
         self._context = foxglove.Context()
         self._channels: dict[str, foxglove.Channel] = {}
+        extra = {} if not parameters else {"capabilities": [foxglove.Capability.Parameters],
+                                           "server_listener": _ReadOnlyParameters(parameters)}
         try:
-            self._server = foxglove.start_server(name=SERVER_NAME, host=host, port=port, context=self._context)
+            self._server = foxglove.start_server(name=SERVER_NAME, host=host, port=port, context=self._context,
+                                                 **extra)
         except RuntimeError as exc:  # taken between the check and the start
             raise FoxgloveError(f"--foxglove port {port} on {host}: {exc}") from None
         self.host = host

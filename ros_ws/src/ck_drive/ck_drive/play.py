@@ -83,6 +83,15 @@ class Bag:
         counts = summary.statistics.channel_message_counts if summary.statistics else {}
         self.counts = {channel.topic: counts.get(channel.id, 0) for channel in summary.channels.values()}
 
+    def parameters(self) -> dict[str, Any]:
+        """The run's parameters from the bag's ``ckdrive`` metadata ({} when it has none)."""
+        from ck_contract.params import parse_params_text
+
+        with open(self.path, "rb") as f:
+            record = next((m.metadata for m in self._make_reader(f).iter_metadata() if m.name == "ckdrive"), {})
+        text = record.get("params_yaml", "")
+        return dict(parse_params_text(text, source=f"of bag {str(self.path)!r}")) if text else {}
+
     def select(self, names: Sequence[str] | None) -> list[PlayedTopic]:
         """The topics ``names`` (all when None); :class:`BagError` naming one the bag lacks."""
         if names is None:
