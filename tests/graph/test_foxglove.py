@@ -68,7 +68,7 @@ async def watch(port: int, topic: str, expected: frozenset[str] = RUN_TOPICS,
     return channels, received
 
 
-@pytest.mark.parametrize("executor", ["direct", "composed"])
+@pytest.mark.parametrize("executor", ["direct", "processes"])  # composed records as processes does
 def test_a_viewer_sees_every_topic_live_and_changes_nothing_in_the_bag(tmp_path: Path, executor: str) -> None:
     port = free_port()
     pace = ("--pace", "0.5")  # 1 s of wall time for the 0.5 s scenario: room to connect mid-run
