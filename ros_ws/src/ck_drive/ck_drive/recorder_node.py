@@ -2,8 +2,9 @@
 
 It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised), takes the
 log time from the message stamp (sim time) and counts messages per topic: the run is complete
-when every topic holds one message per step. The spin loop asks :attr:`RecorderNode.done` after
-every event, so completion is kept as a count of the topics still short of the last step.
+when every topic holds one message per step (and, in a paced run, the plant's final pacing report
+is in: its reports are recorded too). The spin loop asks :attr:`RecorderNode.done` after every
+event, so completion is kept as a count of what is still short.
 """
 
 from __future__ import annotations
