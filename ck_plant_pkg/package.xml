@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <build_depend>python3-numba</build_depend>
   <exec_depend>ck_contract</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>

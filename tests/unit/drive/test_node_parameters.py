@@ -11,7 +11,7 @@ import pytest
 from ck_contract import params as params_mod
 from ck_contract import topics as t
 from ck_contract.derived import initial_preload_N
-from ck_contract.node_params import LIVE_PARAMETERS, LOCKSTEP, NODE_PARAMETERS
+from ck_contract.node_params import LIVE_PARAMETERS, LOCKSTEP, NODE_PARAMETERS, PACING
 from ck_contract.scenarios import SCENARIO_NAMES, initial_position_m, load_scenario
 from ck_dob_pkg.stage import DobStage
 from ck_master_ctrl_pkg.stage import MasterStage
@@ -44,6 +44,8 @@ def exercise(role: str, params: Reads, scenario: dict[str, Any]) -> None:
         plant.reset(x0, initial_preload_N(params))
         plant.outputs(0)
         plant.advance(1.0, 1.0, 1.0, 0)
+        for name in PACING:  # what the plant node paces its steps by
+            params.get(name)
     elif role == t.INJECTOR_NODE:
         make_profile(scenario["force"]).force_N(0, 0.0)
     elif role == t.DOB_NODE:

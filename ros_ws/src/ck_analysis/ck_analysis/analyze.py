@@ -33,6 +33,7 @@ from ck_contract import params as params_mod
 from ck_contract import topics as t
 from ck_contract.derived import derive
 from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
+from ck_contract.pacing import status_summary
 from ck_contract.params import Params
 from ck_contract.timebase import period_ns
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
@@ -367,6 +368,11 @@ def analyze_data(bag: BagData, path: str, params_file: str | None = None,
     absent = [name for name in OPTIONAL_TOPICS if find_topic(bag.topics, name) is None]
     if absent:
         notes.append(f"the bag has no topic {', '.join(repr(a) for a in absent)}: what needs it is left out")
+    if "pacing_pace" in status:
+        try:
+            result["pacing"] = status_summary(status)
+        except ValueError as exc:
+            notes.append(f"pacing: the run_status entries do not read: {exc}")
     if "groups" not in analysis:
         notes.append(f"the scenario names no analysis groups; computed: {', '.join(DEFAULT_GROUPS)}")
     groups = _groups(analysis)
@@ -427,6 +433,16 @@ def format_summary(result: Mapping[str, Any]) -> str:
         lines.append(f"TRUNCATED: {result.get('problem') or 'the bag ends early'}")
     if result.get("stop_reason"):
         lines.append(f"STOPPED: {result['stop_reason']}")
+    pacing = result.get("pacing")
+    if pacing:
+        lines.append(
+            f"pacing   x{pacing['pace']:g} real time, on a miss {pacing['on_deadline_miss']}: "
+            f"{pacing['deadline_misses']} of {pacing['released_steps']} deadlines missed "
+            f"({pacing['deadline_miss_pct']:.2f} %), worst {pacing['worst_lateness_ms']:.3f} ms late; "
+            f"release jitter median {pacing.get('jitter_median_ms', math.nan):.3f} / "
+            f"p99 {pacing.get('jitter_p99_ms', math.nan):.3f} / max {pacing.get('jitter_max_ms', math.nan):.3f} ms; "
+            f"{pacing['held_steps']} steps held"
+        )
     preload = result.get("preload")
     if preload and "min_kN" in preload:
         lines.append(

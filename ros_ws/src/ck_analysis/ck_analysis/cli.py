@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
 
 EXIT_FAILED = 1
@@ -48,6 +48,24 @@ def _json_arg(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--json", metavar="FILE", help=f"also write {what} as JSON (fields: docs/metrics.md)")
 
 
+def _add_foxglove_arg(p: argparse.ArgumentParser, what: str) -> None:
+    from ck_drive.foxglove_tap import DEFAULT_HOST, DEFAULT_PORT
+
+    p.add_argument("--foxglove", nargs="?", type=int, const=DEFAULT_PORT, metavar="PORT",
+                   help=f"{what} (Foxglove WebSocket on {DEFAULT_HOST}, port {DEFAULT_PORT} by default)")
+
+
+def _foxglove_tap(port: int | None, parameters: dict | None = None) -> list:
+    """The Foxglove server of ``--foxglove PORT`` (started) with the run's ``parameters``, or none."""
+    if port is None:
+        return []
+    from ck_drive.foxglove_tap import FoxgloveTap
+
+    tap = FoxgloveTap(port, parameters=parameters)
+    print(f"foxglove: {tap.url}", flush=True)
+    return [tap]
+
+
 def _parser() -> argparse.ArgumentParser:
     from ck_analysis.table import FORMATS
     from ck_drive.run_spec import DRIVES, EXECUTORS
@@ -79,6 +97,9 @@ def _parser() -> argparse.ArgumentParser:
                                                        "parameters and live parameter changes (--set still applies)")
     run.add_argument("--launch-file", metavar="FILE", help="processes: start the nodes this launch file lists "
                                                            "(default: ck_drive's ckdrive.launch.xml)")
+    run.add_argument("--pace", type=float, metavar="FACTOR",
+                     help="wall-clock pace (parameter lockstep.pace): 0 = as fast as possible, 1 = real time")
+    _add_foxglove_arg(run, "serve every recorded topic live to Foxglove")
     _add_param_args(run)
 
     an = command("analyze", "metrics of a recorded run, from the bag alone")
@@ -87,6 +108,16 @@ def _parser() -> argparse.ArgumentParser:
                                                      "run's parameter file (default: the CK61250 defaults)")
     _json_arg(an, "the metrics")
     an.add_argument("--plots", metavar="DIR", help="write position, error and force figures (PNG) here")
+
+    pl = command("play", "publish a bag's messages on their topics, as ros2 bag play does")
+    pl.add_argument("bag", help="the MCAP file to play")
+    pl.add_argument("--rate", type=float, default=1.0, help="times real time")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (default: all)")
+    pl.add_argument("--loop", action="store_true", help="play again from the start when done")
+    pl.add_argument("--clock", nargs="?", type=float, const=40.0, metavar="HZ",
+                    help="publish /clock from the playback time (40 Hz when HZ is not given) instead of the recorded one")
+    pl.add_argument("--delay", type=float, default=0.0, metavar="S", help="seconds to wait before each pass")
+    _add_foxglove_arg(pl, "also serve the played topics to Foxglove")
 
     command("scenarios", "list the built-in scenarios")
 
@@ -120,6 +151,10 @@ def _parser() -> argparse.ArgumentParser:
     be.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     be.add_argument("--executors", default=",".join(EXECUTORS), help="executors to measure, comma-separated")
     be.add_argument("--no-progress", action="store_true", help="no progress bar")
+    be.add_argument("--realtime-priorities", default="0,10", metavar="P,P",
+                    help="paced runs (--pace 1, 1 kHz) with each SCHED_FIFO priority (0: ordinary scheduling); "
+                         "'' for none")
+    be.add_argument("--paced-only", action="store_true", help="only the paced runs")
     return ap
 
 
@@ -147,9 +182,18 @@ def _cmd_run(a: argparse.Namespace) -> int:
         scenario = rerun.scenario
         options.update(drive=rerun.drive, overrides={**rerun.overrides, **options["overrides"]},
                        scenario_file=rerun.scenario_file, changes=rerun.changes)
+    if a.pace is not None:
+        if not a.pace >= 0 or a.pace == float("inf"):
+            raise ParameterError(f"--pace {a.pace!r}; allowed: a number >= 0 (0 = as fast as possible, 1 = real time)")
+        options["overrides"]["lockstep.pace"] = a.pace
     spec = prepare(scenario or DEFAULT_SCENARIO, executor=a.executor, bag_path=a.bag, external=a.external,
                    launch_file=a.launch_file, **options)
-    outcome = execute(spec, show_progress=not a.no_progress)
+    taps = _foxglove_tap(a.foxglove, spec.params)
+    try:
+        outcome = execute(spec, show_progress=not a.no_progress, taps=taps)
+    finally:
+        for tap in taps:
+            tap.close()
     result = analyze_bag(str(outcome.bag_path))
     result["real_time_factor"] = outcome.real_time_factor
     print(f"bag: {outcome.bag_path}")
@@ -171,6 +215,23 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
     if a.plots:
         Path(a.plots).mkdir(parents=True, exist_ok=True)
         write_plots(a.bag, result, a.plots)
+    return 0
+
+
+def _cmd_play(a: argparse.Namespace) -> int:
+    from ck_drive.play import Bag, PlayOptions, play
+
+    options = PlayOptions(rate=a.rate, topics=a.topics, loop=a.loop, clock_Hz=a.clock, delay_s=a.delay)
+    options.check()
+    bag = Bag(a.bag)
+    bag.select(a.topics)  # a bad bag or topic is refused before the server starts
+    taps = _foxglove_tap(a.foxglove, bag.parameters() if a.foxglove is not None else None)
+    try:
+        played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True))
+    finally:
+        for tap in taps:
+            tap.close()
+    print(f"played {played} messages")
     return 0
 
 
@@ -227,8 +288,9 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     from ck_drive.bench import format_bench, run_bench
 
     result = run_bench(
-        rates_Hz=[int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
-        executors=a.executors.split(","), show_progress=not a.no_progress,
+        rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats,
+        duration_s=a.duration, executors=a.executors.split(","), show_progress=not a.no_progress,
+        realtime_priorities=[int(p) for p in a.realtime_priorities.split(",") if p.strip()],
     )
     print(format_bench(result))
     if a.json:
@@ -236,8 +298,9 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenarios, "compare": _cmd_compare,
-            "export": _cmd_export, "design": _cmd_design, "paper": _cmd_paper, "bench": _cmd_bench}
+COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "play": _cmd_play, "scenarios": _cmd_scenarios,
+            "compare": _cmd_compare, "export": _cmd_export, "design": _cmd_design, "paper": _cmd_paper,
+            "bench": _cmd_bench}
 
 
 def one_line(message: str) -> str:

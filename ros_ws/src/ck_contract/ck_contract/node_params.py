@@ -27,9 +27,12 @@ the motor's force limit) are computed from."""
 PRELOAD_START: tuple[str, ...] = ("slave.preload_mode", "slave.preload_fixed_N", "slave.preload_min_N")
 """What the preload the run starts with is computed from (``derived.initial_preload_N``)."""
 
+PACING: tuple[str, ...] = ("lockstep.pace", "lockstep.on_deadline_miss")
+"""What the plant paces its steps by (``ck_contract.pacing``)."""
+
 NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     t.PLANT_NODE: (
-        *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "plant.substeps", "motor.viscous_Nms_per_rad",
+        *LOCKSTEP, *PACING, *DRIVE_TRAIN, *PRELOAD_START, "plant.substeps", "motor.viscous_Nms_per_rad",
         "servo.natural_freq_Hz", "servo.damping_ratio", "gear.stiffness_model", "gear.fourier_harmonics",
         "gear.pinion_spacing_m", "rack.pitch_error_amplitude_m", "rack.cumulative_pitch_error_m_per_m",
         "carriage.structure_stiffness_N_per_m", "friction.mu", "friction.drag_N", "friction.breakaway_ratio",

@@ -2,8 +2,9 @@
 
 It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised), takes the
 log time from the message stamp (sim time) and counts messages per topic: the run is complete
-when every topic holds one message per step. The spin loop asks :attr:`RecorderNode.done` after
-every event, so completion is kept as a count of the topics still short of the last step.
+when every topic holds one message per step (and, in a paced run, the plant's final pacing report
+is in: its reports are recorded too). The spin loop asks :attr:`RecorderNode.done` after every
+event, so completion is kept as a count of what is still short.
 
 Hosted by the ``composed`` and ``processes`` executors (which own the bag and close it with
 the reason of any failure), or started alone as the ``recorder_node`` executable (``ros2 run``,
@@ -18,11 +19,12 @@ import time
 from pathlib import Path
 from typing import Any
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from ck_contract import cdr, messages
+from ck_contract import cdr, messages, pacing
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
 from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
@@ -71,6 +73,8 @@ class RecorderNode(Node):
                 raw=True,
             )
             self._subs.append(sub)
+        if float(self.params["lockstep.pace"]) > 0:
+            self._subs.append(self._record_pacing())
         changes = self.resolve_topic_name(PARAMETER_CHANGES_TOPIC)
         writer.add_topic(changes, PARAMETER_EVENT)
         self.changes = 0
@@ -100,6 +104,20 @@ class RecorderNode(Node):
 
         return callback
 
+    def _record_pacing(self) -> Any:
+        """Subscribe to the paced plant's reports and record them; the run is complete once the
+        final one is in as well."""
+        topic = self.resolve_topic_name(pacing.PACING_TOPIC)
+        self.writer.add_topic(topic, pacing.PACING_MSG)
+        if self.n_steps > 0:
+            self._incomplete += 1
+
+        def callback(data: bytes) -> None:
+            self.writer.write(topic, cdr.stamp_ns_of(data), data)
+            if pacing.is_final(cdr.decode_diagnostic(data)):
+                self._incomplete -= 1
+
+        return self.create_subscription(DiagnosticArray, pacing.PACING_TOPIC, callback, messages.LOCKSTEP_QOS, raw=True)
     def _on_change(self, topic: str) -> Any:
         """Callback recording a live parameter change (logged at the step it applies to)."""
         def callback(data: bytes) -> None:
