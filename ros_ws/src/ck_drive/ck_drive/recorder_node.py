@@ -62,7 +62,8 @@ class RecorderNode(Node):
         self.writer = writer
         self.counts: dict[str, int] = {}
         self._incomplete = len(t.TOPICS) if self.n_steps > 0 else 0
-        self._subs = []
+        self._subs: list[tuple[Any, str]] = []
+        """Each subscription whose writer the start barrier waits for, with the node that writes it."""
         for spec in t.TOPICS:
             # Record under the resolved name (namespace applied), as the graph sees it.
             topic = self.resolve_topic_name(spec.name)
@@ -72,9 +73,9 @@ class RecorderNode(Node):
                 messages.TOPIC_CLASSES[spec.name], spec.name, self._on_message(topic), messages.LOCKSTEP_QOS,
                 raw=True,
             )
-            self._subs.append(sub)
+            self._subs.append((sub, spec.publisher))
         if float(self.params["lockstep.pace"]) > 0:
-            self._subs.append(self._record_pacing())
+            self._subs.append((self._record_pacing(), t.PLANT_NODE))
         changes = self.resolve_topic_name(PARAMETER_CHANGES_TOPIC)
         writer.add_topic(changes, PARAMETER_EVENT)
         self.changes = 0
@@ -135,9 +136,7 @@ class RecorderNode(Node):
 
     def unmatched_topics(self) -> list[str]:
         """The recorded topics that have no publisher yet, each with the node that should publish it."""
-        by_name = {spec.name: spec.publisher for spec in t.TOPICS}
-        return [f"{sub.topic_name!r} (from {by_name[spec.name]!r})"
-                for sub, spec in zip(self._subs, t.TOPICS, strict=True) if sub.get_publisher_count() < 1]
+        return [f"{sub.topic_name!r} (from {node!r})" for sub, node in self._subs if sub.get_publisher_count() < 1]
 
     def announce_when_matched(self) -> bool:
         """Announce readiness once every topic has its publisher."""
