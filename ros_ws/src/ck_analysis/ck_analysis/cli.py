@@ -115,7 +115,7 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (default: all)")
     pl.add_argument("--loop", action="store_true", help="play again from the start when done")
     pl.add_argument("--clock", nargs="?", type=float, const=40.0, metavar="HZ",
-                    help="publish /clock from the playback time (40 Hz when HZ is not given) instead of the recorded one")
+                    help="publish /clock from the playback time (40 Hz without HZ) instead of the recorded one")
     pl.add_argument("--delay", type=float, default=0.0, metavar="S", help="seconds to wait before each pass")
     _add_foxglove_arg(pl, "also serve the played topics to Foxglove")
 

@@ -25,6 +25,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ck_contract import params as params_mod
+from ck_contract import topics as t
 from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
