@@ -18,6 +18,7 @@ import numpy as np
 
 from ck_analysis import iso230_2
 from ck_analysis import metrics as m
+from ck_analysis import standstill as st
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
 from ck_analysis.signals import RunSignals, extract_signals, find_topic, run_info, run_params, scenario_analysis
 from ck_contract import topics as t
@@ -26,10 +27,20 @@ from ck_contract.errors import CkDriveError, ScenarioError
 from ck_contract.params import Params
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
-GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2")
+GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning")
 DEFAULT_GROUPS = ("tracking", "preload")
 PROTECTION = "protection"
 """Group computed for every run, whatever its scenario names: torque saturation and following error."""
+CONTACT, HOLD = "contact", "hold"
+"""Groups computed for every run: flank contact of each pinion, standstill in each dwell."""
+HOLD_SETTLE_S = 0.1
+"""In-position time of a dwell (s): the hold window starts this long after the reference arrives
+(seven position-loop time constants 1/Kp at the default Kp = 70/s), and not before the tool is in
+the in-position window."""
+HOLD_BOUND_M = 0.5e-6
+"""Standstill acceptance: the scale stays within ±0.5 µm of its mean over the hold window."""
+HOLD_MIN_SAMPLES = 10
+"""A dwell whose hold window holds fewer samples is not evaluated."""
 REVERSAL_WINDOW_S = 0.1
 """Window after (error) and either side of (lost motion) each reversal, s."""
 SETTLING_BAND_FRACTION = 0.02
@@ -238,6 +249,19 @@ def _preload(run: _Run) -> dict[str, float]:
     return out
 
 
+def _iso_reading_m(run: _Run, start_s: float, end_s: float) -> float:
+    """Tool position read for one ISO 230-2 measurement: the single last sample before ``end_s``
+    when the window is empty (``start_s == end_s``, the standard's reading at rest), else the mean
+    over ``[start_s, end_s)``; nan when the recording does not reach ``end_s``."""
+    if end_s > run.end_s:
+        return math.nan
+    if start_s >= end_s:
+        last = int(np.searchsorted(run.t, end_s - 1e-12)) - 1
+        return float(run.tool_m[last]) if last >= 0 else math.nan
+    mask = m.window_mask(run.t, start_s, end_s)
+    return float(np.mean(run.tool_m[mask])) if mask.any() else math.nan
+
+
 def _iso230_2(run: _Run) -> dict[str, float]:
     spec = _section(run.analysis, "iso230_2")
     if spec is None:
@@ -252,8 +276,7 @@ def _iso230_2(run: _Run) -> dict[str, float]:
     for spec_k in measurements:
         start = _number(spec_k, "iso230_2.measurements", "start_s")
         end = _number(spec_k, "iso230_2.measurements", "end_s")
-        mask = m.window_mask(run.t, start, end)
-        measured.append(float(np.mean(run.tool_m[mask])) if end <= run.end_s and mask.any() else math.nan)
+        measured.append(_iso_reading_m(run, start, end))
     up, down, kept = iso230_2.deviation_arrays(targets_m, measurements, measured)
     if len(kept) < 2:
         raise _UnsupportedError(f"only {len(kept)} run(s) have every measurement window in the recording; 2 are needed")
@@ -276,12 +299,89 @@ def _iso230_2(run: _Run) -> dict[str, float]:
     }
 
 
+def _contact(run: _Run) -> dict[str, float]:
+    """Flank contact per pinion: each on its preloaded flank (master +x, slave −x; the single
+    drive's master has only its driving flank to report)."""
+    period_s = float(run.params["control.period_s"])
+    margin_N = float(run.params["slave.contact_margin_N"])
+    out: dict[str, float] = {"margin_kN": margin_N * m.KN_PER_N}
+    branches = (("master", run.s.master_mesh_force_N, 1.0), ("slave", run.s.slave_mesh_force_N, -1.0))
+    for name, force, sign in branches:
+        if force is None or (name == "slave" and run.params["control.drive"] != "dual"):
+            continue
+        flank = sign * force
+        out[f"{name}_min_kN"] = float(np.min(flank)) * m.KN_PER_N
+        out[f"{name}_open_ms"] = st.open_time_s(force, period_s) * m.MS_PER_S
+        out[f"{name}_below_margin_ms"] = st.below_margin_time_s(flank, margin_N, period_s) * m.MS_PER_S
+        out[f"{name}_flank_changes"] = float(st.flank_changes(force))
+    return out
+
+
+def _hold_windows(run: _Run) -> list[tuple[int, int]]:
+    """Sample ranges ``[begin, end)`` of the hold windows: each dwell of the reference from its
+    in-position time on (docs/metrics.md, hold)."""
+    windows = []
+    for dwell in st.dwells(run.t, run.s.reference_m, run.s.reference_velocity_m_s):
+        target = float(run.s.reference_m[dwell.first])
+        away = np.flatnonzero(np.abs(run.tool_m[dwell.first:dwell.end] - target) > IN_POSITION_WINDOW_M)
+        in_position = dwell.first + (int(away[-1]) + 1 if away.size else 0)
+        begin = max(in_position, int(np.searchsorted(run.t, dwell.arrival_s + HOLD_SETTLE_S - 1e-9)))
+        if dwell.end - begin >= HOLD_MIN_SAMPLES:
+            windows.append((begin, dwell.end))
+    return windows
+
+
+def _positioning(run: _Run) -> dict[str, float]:
+    """Positioning error at rest, contouring error in the cut, following error in traverses."""
+    out: dict[str, float] = {}
+    windows = _hold_windows(run)
+    if windows:
+        at_rest = np.concatenate([run.error_m[a:b] for a, b in windows])
+        out["at_rest_max_um"] = m.max_abs_error_um(at_rest)
+        out["stops"] = float(len(windows))
+    force = run.s.cutting_force_N
+    moving = np.abs(run.s.reference_velocity_m_s) > m.MOVING_SPEED_M_S
+    cutting = (force != 0.0) if force is not None else np.zeros_like(moving)
+    if np.any(cutting & moving):
+        out["cut_max_um"] = m.max_abs_error_um(run.error_m[cutting & moving])
+        out["cut_rms_um"] = m.rms_error_um(run.error_m[cutting & moving])
+    if np.any(moving & ~cutting):
+        out["traverse_following_max_um"] = m.max_abs_error_um(run.servo_error_m[moving & ~cutting])
+    if not out:
+        raise _UnsupportedError("the run has no stop, no cut and no traverse")
+    return out
+
+
+def _hold(run: _Run) -> dict[str, float]:
+    """Standstill of the scale in every dwell of the reference, after its in-position time."""
+    deviations, spans, starts, tool = [], [], [], []
+    for begin, end in _hold_windows(run):
+        scale = run.s.scale_m[begin:end]
+        deviations.append(st.hold_deviation_m(scale))
+        spans.append(float(np.ptp(scale)))
+        tool.append(st.hold_deviation_m(run.tool_m[begin:end]))
+        starts.append(float(run.t[begin]))
+    if not deviations:
+        raise _UnsupportedError(f"no dwell holds {HOLD_MIN_SAMPLES} samples after its in-position time")
+    worst = int(np.argmax(deviations))
+    return {
+        "dwells": float(len(deviations)),
+        "max_deviation_um": deviations[worst] * m.UM_PER_M,
+        "max_span_um": max(spans) * m.UM_PER_M,
+        "worst_window_start_s": starts[worst],
+        "dwells_beyond_bound": float(sum(d > HOLD_BOUND_M for d in deviations)),
+        "bound_um": HOLD_BOUND_M * m.UM_PER_M,
+        "tool_max_deviation_um": max(tool) * m.UM_PER_M,
+    }
+
+
 _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
     "tracking": _tracking,
     "reversal": _reversal,
     "disturbance": _disturbance,
     "preload": _preload,
     "iso230_2": _iso230_2,
+    "positioning": _positioning,
 }
 
 
@@ -347,6 +447,11 @@ def analyze_data(bag: BagData, path: str) -> dict[str, Any]:
         except _UnsupportedError as exc:
             notes.append(f"{group}: not computed: {exc}")
     result[PROTECTION] = _finite(PROTECTION, _protection(run, bag), notes)
+    for group, compute in ((CONTACT, _contact), (HOLD, _hold)):
+        try:
+            result[group] = _finite(group, compute(run), notes)
+        except _UnsupportedError as exc:
+            notes.append(f"{group}: not computed: {exc}")
     result.update(run.tables)
     result["notes"] = notes
     return result
@@ -392,7 +497,7 @@ def format_summary(result: Mapping[str, Any]) -> str:
                if "command_min_kN" in preload else "")
         )
     lines.append(f"{'group':<12} {'metric':<28} {'value':>12}  unit")
-    for group in (*GROUPS, PROTECTION):
+    for group in (*GROUPS, PROTECTION, CONTACT, HOLD):
         for name, value in result.get(group, {}).items():
             lines.append(f"{group:<12} {name:<28} {value:>12.4g}  {_unit(name)}")
     lines.extend(f"note: {note}" for note in result.get("notes", ()))

@@ -279,10 +279,18 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "tool-side elastic deflection, which the scale does not see (Table 1)."),
             Row("RMS positioning error, 10 s cycle", "µm", 6.0, r("accuracy_10s_dual", "tracking", "rms_error_um"),
                 "Mean not removed, so a thermal offset counts in full; the paper's limit is 8 µm."),
+            Row("positioning error at rest, 10 s cycle", "µm", 15.0, r("accuracy_10s_dual", "positioning",
+                "at_rest_max_um"), "At each programmed stop after the in-position time (docs/metrics.md § "
+                "positioning): the paper's full-stroke accuracy is of this kind."),
+            Row("contouring error during the cut, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
+                "cut_max_um"), "max |e| while feeding under the 50 kN cut."),
+            Row("following error in the rapid, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
+                "traverse_following_max_um"), "max |x_ref − x_scale| in the 12 m/min traverse: a lag, not an "
+                "error of position."),
             Row("ISO 230-2 accuracy A", "µm", 16.0, r("iso230_2_dual", "iso230_2", "accuracy_A_um"),
                 "The ISO 230-2 linear cycle over 2 m, 5 runs each way, without thermal rise or cut; each "
-                "deviation is the mean tool position over the last 0.5 s of a 1 s dwell, which averages out "
-                "the standstill limit cycle."),
+                "deviation is a single reading of the tool position at the end of a 1 s dwell, as the "
+                "standard reads it."),
             Row("ISO 230-2 repeatability R", "µm", 4.0, r("iso230_2_dual", "iso230_2", "repeatability_R_um"),
                 "Bidirectional R; runs that repeat exactly have s → 0 and R → |B|, the reversal value."),
             Row("ISO 230-2 unidirectional repeatability R↑", "µm", None, r("iso230_2_dual", "iso230_2",
@@ -301,10 +309,15 @@ TABLE7 = (
     Comparison("max positioning error, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "tracking", "max_abs_error_um",
                "Both drives carry the same thermal growth (the scale grows with the bed) and the same tool-side "
                "elastic deflection, which add to both."),
+    Comparison("positioning error at rest, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
+               "at_rest_max_um", "At the programmed stops after the in-position time: the paper's 45 / 15 µm are "
+               "errors of this kind."),
+    Comparison("contouring error during the cut, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
+               "cut_max_um", "max |e| while feeding under the 50 kN cut."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
-               "Into ±2 % (2 µm) of a 0.1 mm step, measured the same way on both drives; a standstill limit "
-               "cycle wider than the band (stick-slip of the dual drive's DOB compensation against the guide "
-               "friction, the single drive's chatter across its backlash) leaves it undefined."),
+               "Into ±2 % (2 µm) of the 0.1 mm step (through the jerk-limited interpolator; its 86 ms of "
+               "motion count), measured the same way on both drives; left undefined where a standstill "
+               "limit cycle is wider than the band."),
     Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
                "Until the tool stays within the 10 µm in-position window of the target; the paper's settling "
                "band is not stated, so its numbers stand beside both of ours."),

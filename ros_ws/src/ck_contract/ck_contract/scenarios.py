@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-SCENARIO_NAMES = ("step", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2")
+SCENARIO_NAMES = ("step", "step_ideal", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2")
 DEFAULT_SCENARIO = "reversal_disturbance"
 RAPID_M_S = 0.2  # 12 m/min
 FEED_M_S = 0.5 / 60.0  # 0.5 m/min: a heavy-turning feed (about 1 mm/rev at 8 rpm on a 2.5 m swing)
@@ -62,13 +62,15 @@ def iso230_2_targets_m(length_m: float = 2.0, per_metre: int = 5, start_m: float
 
 def iso230_2_cycle(
     targets_m: list[float], runs: int = 5, dwell_s: float = 1.0, overshoot_m: float = 0.01,
-    measure_s: float = 0.5, v_m_s: float = RAPID_M_S,
+    measure_s: float = 0.0, v_m_s: float = RAPID_M_S,
 ) -> tuple[dict[str, Any], list[dict[str, Any]], float]:
     """The ISO 230-2 linear standard test cycle as a trajectory spec, its measurements and duration.
 
     Each run approaches every target upwards, overshoots the last one by ``overshoot_m``, then
     approaches every target downwards and overshoots the first one, ``runs`` times. A
-    measurement window is the last ``measure_s`` of each dwell.
+    measurement is the single reading at the end of each dwell (``measure_s = 0``, as the standard
+    reads at rest); a ``measure_s > 0`` averages the last ``measure_s`` of the dwell instead, a
+    departure from the standard (at most 0.1 s, said where it is used).
     """
     from_m = targets_m[0] - overshoot_m
     moves: list[dict[str, float]] = []
@@ -108,9 +110,24 @@ def _moves_duration_bound_s(start_m: float, moves: list[dict[str, float]], v_m_s
 
 def _builtin(name: str) -> Scenario:
     if name == "step":
+        # A CNC commands a step through its interpolator: the 0.1 mm move is jerk-limited (rest to
+        # rest in 86 ms at 0.11 m/s² peak), so neither flank is asked for more than the preload.
         return {
             "name": "step",
-            "summary": "0.1 mm position step at 0.1 s, held 0.4 s (paper Table 3, Fig. 6)",
+            "summary": "0.1 mm positioning step from 0.1 s through the jerk-limited interpolator, held to 0.6 s "
+                       "(paper Table 3, Fig. 6, as a CNC commands it)",
+            "duration_s": 0.6,
+            "trajectory": {**_moves(0.0, [{"to_m": 1e-4, "dwell_s": 1.0}], RAPID_M_S), "start_s": 0.1},
+            "force": {"kind": "constant", "force_N": 0.0},
+            "overrides": {},
+            "analysis": {"groups": ["tracking", "preload"],
+                         "step": {"time_s": 0.1, "amplitude_m": 1e-4}},
+        }
+    if name == "step_ideal":
+        return {
+            "name": "step_ideal",
+            "summary": "0.1 mm ideal position step at 0.1 s, held 0.4 s (paper Table 3, Fig. 6 as the paper "
+                       "applies it): the one scenario whose flanks may open",
             "duration_s": 0.5,
             "trajectory": {"kind": "step", "at_s": 0.1, "from_m": 0.0, "to_m": 1e-4},
             "force": {"kind": "constant", "force_N": 0.0},
@@ -163,7 +180,7 @@ def _builtin(name: str) -> Scenario:
             "force": {"kind": "window", "start_s": 5.5, "end_s": 9.5, "force_N": -DESIGN_THRUST_N,
                       "ramp_s": CUT_RAMP_S},
             "overrides": {"thermal.temperature_rise_K": 5.0, "thermal.rise_time_s": 10.0},
-            "analysis": {"groups": ["tracking", "disturbance", "preload"],
+            "analysis": {"groups": ["tracking", "disturbance", "preload", "positioning"],
                          "disturbance": {"start_s": 5.5, "end_s": 9.5}},
         }
     if name == "iso230_2":

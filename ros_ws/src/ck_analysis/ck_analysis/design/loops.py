@@ -5,6 +5,8 @@ Discrete time at ``control.period_s``: the plant is sampled exactly with its tor
 DOB estimate reaches the master one step late, as scheduled). Loop transfer functions are taken
 by breaking one feedback signal at one consumer with every other loop closed:
 
+- ``torque``: the master's torque command into the drive (the plant), every loop closed: the
+  break at the actuator, where a frequency-response measurement of the drive injects;
 - ``position``: scale position ``x`` into the master law's position controller, with the speed
   PI, the slave force loop and the DOB (also reading the scale when scale-fed) closed: the outer
   loop of the cascade, the one tuned for the phase-margin target;
@@ -33,6 +35,7 @@ from ck_analysis.design.plant_model import sampled_plant
 Params = Mapping[str, float | int | str | bool]
 
 LOOP_BREAKS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "torque": ("tau_m_cmd", ("plant_d",)),
     "position": ("x", ("master",)),
     "scale": ("x", ("master", "dob")),
     "speed": ("w_m", ("master",)),

@@ -87,6 +87,39 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
     return out
 
 
+BREAK_CHECKS = (
+    ("torque", "master torque command into the drive"),
+    ("scale", "linear-scale signal into every law that reads it (master, DOB)"),
+    ("force", "slave mesh-force measurement into the force loop"),
+)
+"""The breaks whose margins the acceptance names, with what each cuts."""
+
+
+def _break_margins(loops: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """GM/PM at each break of :data:`BREAK_CHECKS` against the acceptance floor (12 dB, 45°), and
+    why a floor is not met where it is not."""
+    rows = []
+    for name, what in BREAK_CHECKS:
+        m = loops[name]
+        gm_ok = m["gain_margin_dB"] >= TARGETS.break_gain_margin_dB - BINDING_TOLERANCE * 10
+        pm_ok = m["phase_margin_deg"] >= TARGETS.break_phase_margin_deg - 0.5
+        reason = ""
+        if not (gm_ok and pm_ok):
+            reason = (
+                f"not met: the -180° crossing at {_f(m['phase_crossover_Hz'], '.0f')} Hz lies between the speed loop's "
+                "crossover and the drive-train modes; the tuner holds the speed crossover at the largest value that "
+                "keeps the position loop's 12 dB and the speed loop's 45° (the standstill and tracking need it: "
+                "meeting 12 dB / 45° here puts the speed crossover at about 0.12 x first mode and halves Kp); a "
+                "current-setpoint band-stop filter at the modes (SINAMICS, REF §5) is the industrial cure, not built"
+                if name == "torque" else "not met at the default tuning")
+        rows.append({"break": name, "cuts": what, "gain_margin_dB": m["gain_margin_dB"],
+                     "phase_margin_deg": m["phase_margin_deg"], "crossover_Hz": m["crossover_Hz"],
+                     "gain_margin_floor_dB": TARGETS.break_gain_margin_dB,
+                     "phase_margin_floor_deg": TARGETS.break_phase_margin_deg, "met": gm_ok and pm_ok,
+                     "reason": reason})
+    return rows
+
+
 def _fraction_note(result: Mapping[str, Any]) -> str:
     """Which margin set the speed-crossover fraction (the tuner's bounds the gains reach)."""
     loops = result["loops"]
@@ -185,6 +218,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         "baseline_phase_margin_deg": loops["baseline"]["phase_margin_deg"],
         "baseline_gain_margin_dB": loops["baseline"]["gain_margin_dB"],
         "loops": loops,
+        "break_margins": _break_margins(loops),
         "position_margins_by_feed": {
             label: dataclasses.asdict(margins_grid(loop_transfer(p, "position", sign)))
             for label, sign in (("+x feed", 1), ("-x feed", -1))
@@ -268,6 +302,12 @@ def format_design(result: Mapping[str, Any]) -> str:
     peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
                  f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
+    lines.append(f"  at every break (floor GM {TARGETS.break_gain_margin_dB:g} dB, "
+                 f"PM {TARGETS.break_phase_margin_deg:g}°; the position loop's PM {TARGETS.position_phase_margin_deg:g}° is the paper's):")
+    for row in result["break_margins"]:
+        verdict = "met" if row["met"] else row["reason"]
+        lines.append(f"    {row['break']:<7} GM {_f(row['gain_margin_dB'], '5.1f')} dB  "
+                     f"PM {_f(row['phase_margin_deg'], '5.1f')}°  {verdict}  ({row['cuts']})")
     stab = result["stability"]
     lines.append(f"  closed-loop spectral radius: dual {stab['dual_spectral_radius']:.4f}, baseline "
                  f"{stab['baseline_spectral_radius']:.4f} ({'stable' if stab['stable'] else 'UNSTABLE'})")

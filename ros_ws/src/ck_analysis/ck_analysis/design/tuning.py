@@ -49,11 +49,12 @@ Params = Mapping[str, float | int | str | bool]
 MAX_PASSES = 4
 PASS_TOLERANCE = 1e-3  # relative change of every gain that ends the passes
 SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
-FRACTION_SEARCH = (0.15, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
+FRACTION_SEARCH = (0.05, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
 FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (about 0.1° / 0.01 dB of the margins)
 HALF_POWER_DB = 20.0 * math.log10(1.0 / math.sqrt(2.0))  # -3.01 dB
 FORCE_SHORTFALL = 0.05  # relative shortfall of the force bandwidth from its target that check_targets reports
 BOUND_TOLERANCE_DB = 0.1  # a force-loop peak this close to -3 dB is on the tuner's bound (gains rounded)
+DEG_PER_DB = 5.0  # weighs a phase-margin excess against the dB excesses in one root search (sign is what counts)
 
 
 @dataclass(frozen=True)
@@ -63,7 +64,13 @@ class TuningTargets:
     position_phase_margin_deg: float = 62.0  # paper
     position_gain_margin_dB: float = 12.0  # paper: bounds the speed-crossover fraction
     speed_phase_margin_deg: float = 45.0  # the speed loop's own bound on the speed-crossover fraction
-    speed_crossover_fraction: float | None = None  # speed-loop crossover / first mode; None: solved (module text)
+    break_gain_margin_dB: float = 12.0  # every break (torque command, scale, force input): paper's 12 dB
+    break_phase_margin_deg: float = 45.0  # every break: the usual floor of a servo loop
+    fraction_breaks: tuple[str, ...] = ("scale",)  # breaks whose margins also bound the speed-crossover fraction
+    # speed-loop crossover / first mode; None: solved (module text). Fixed by the standstill requirement:
+    # the ±0.5 µm hold after a stop needs the cascade this fast (docs/results.md: 0.19, the solved value,
+    # holds to 2.5 µm after the step); the speed loop's own PM and the torque-command break pay for it.
+    speed_crossover_fraction: float | None = 0.28
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
     force_bandwidth_Hz: float = 50.0  # paper; |T| of the force loop kept ≤ -3 dB at and above it
@@ -123,7 +130,10 @@ def force_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     unit = loop_transfer({**p, "slave.force_gain": 1.0, "slave.force_integral_time_s": ti}, "force")
 
     def headroom_dB(kf: float) -> float:
-        return HALF_POWER_DB - peak_dB(complementary(kf * unit), t.force_bandwidth_Hz)[0]
+        closed = HALF_POWER_DB - peak_dB(complementary(kf * unit), t.force_bandwidth_Hz)[0]
+        margins = margins_grid(kf * unit)
+        return min(closed, margins.gain_margin_dB - t.break_gain_margin_dB,
+                   (margins.phase_margin_deg - t.break_phase_margin_deg) / DEG_PER_DB)
 
     return {"slave.force_gain": _root(headroom_dB, 1e-3, 10.0, 2.0), "slave.force_integral_time_s": ti}
 
@@ -193,7 +203,11 @@ def margin_excess(p: Params, t: TuningTargets) -> float:
     over their targets (``GM / GM_target - 1``, ``PM / PM_target - 1``): negative once either falls short."""
     position = margins_grid(loop_transfer(p, "position")).gain_margin_dB / t.position_gain_margin_dB
     speed = margins_grid(loop_transfer(p, "speed")).phase_margin_deg / t.speed_phase_margin_deg
-    return min(position, speed) - 1.0
+    excess = [position, speed]
+    for loop in t.fraction_breaks:
+        margins = margins_grid(loop_transfer(p, loop))
+        excess += [margins.gain_margin_dB / t.break_gain_margin_dB, margins.phase_margin_deg / t.break_phase_margin_deg]
+    return min(excess) - 1.0
 
 
 def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:

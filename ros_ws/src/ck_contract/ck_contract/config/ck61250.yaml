@@ -58,14 +58,24 @@
     scale:
       resolution_m: 1.0e-7        # linear scale 0.1 um resolution (Heidenhain LB class)
     master:
-      position_gain_per_s: 70.3   # Kp position loop (ckdrive design tuner: 62 deg phase margin)
-      velocity_ff: 0.95           # Kvff (paper)
-      accel_ff: 0.0               # torque feedforward from reference acceleration, off as in the paper
-      speed_gain_Nms_per_rad: 6.29  # speed PI gain (ckdrive design tuner: crossover 0.285 x first mode, the largest with speed-loop PM >= 45 deg and position-loop GM >= 12 dB)
-      speed_integral_time_s: 0.0244  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
+      position_gain_per_s: 66.9   # Kp position loop (ckdrive design tuner: 62 deg phase margin)
+      velocity_ff: 1.0            # Kvff: 1 with acceleration feedforward, as CNCs run it (paper 0.95 without: with a PI speed loop 1 - Kvff winds the integrator by (1 - Kvff) x travel, unwound after every stop)
+      accel_ff: 1.0               # torque feedforward from reference acceleration (on, as CNCs run it; off in the paper)
+      speed_gain_Nms_per_rad: 6.17  # speed PI gain (ckdrive design tuner: crossover 0.28 x first mode, fixed by the standstill requirement; the speed loop alone keeps 33 deg, the torque-command break 6.7 dB / 31 deg, see ckdrive design)
+      speed_integral_time_s: 0.0248  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
       dob_compensation: true      # add the DOB estimate as torque feedforward
+      friction_ff_N: 1360.0       # Coulomb friction feedforward, commissioned from constant-speed runs: guides mu m g + drag 794 N plus the reducers' meshing loss at 5 kN preload (~570 N) (REF §5 friction compensation)
+      friction_ff_viscous_Ns_per_m: 3560.0  # viscous feedforward, commissioned as above: guides 2000 plus both motors' bearing loss 1560 N s/m
+      friction_ff_velocity_m_s: 0.0001  # tanh smoothing speed of the feedforward through zero, the guide's own Coulomb band
+      friction_ff_stribeck_N: 397.0  # Stribeck rise of the feedforward, breakaway less Coulomb (commissioned: slow-speed runs)
+      friction_ff_stribeck_velocity_m_s: 0.001  # speed of the Stribeck peak (commissioned as above)
+      reversal_pulse_m_s: 0.0     # speed-setpoint pulse at a reversal (SINUMERIK MD32520 class), set by the reversal test
+      reversal_pulse_time_s: 0.008  # decay time of the pulse (SINUMERIK 840C guidance: start at 8 ms, REF §5)
+      rest_window_m: 1.0e-5       # standstill rule applies within the in-position window (SINUMERIK MD36010 default 0.01 mm)
+      rest_delay_s: 0.01          # the standstill rule starts once the reference has rested this long (the stop transient of the observer first)
+      rest_integral_factor: 1.0   # speed-integrator rate at standstill (Heidenhain: reduce the standstill integral factor, REF §5)
     slave:
-      force_gain: 0.283           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: largest keeping the closed force loop <= -3 dB from 50 Hz up; the 92 Hz mode's peak binds, -3 dB bandwidth 34 Hz)
+      force_gain: 0.266           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: largest keeping the closed force loop <= -3 dB from 50 Hz up and GM >= 12 dB, PM >= 45 deg at the force input; the 12 dB binds)
       force_integral_time_s: 0.000955  # force-loop integral time (ckdrive design tuner: 0.3 / (2 pi 50 Hz))
       speed_sync_gain_Nms_per_rad: 4.76  # speed coupling to the master motor (ckdrive design tuner: damping 0.65 of the slave branch mode)
       preload_mode: adaptive      # fixed (FANUC/Heidenhain) or adaptive: max(min_N, ratio * |DOB estimate|)
@@ -73,8 +83,9 @@
       preload_min_N: 5000.0       # adaptive floor (paper: 5-10 kN seen)
       preload_ratio: 0.15         # adaptive share of |cutting force estimate|, paper 15-20 %
       preload_rate_N_per_s: 50000.0  # rate limit so the preload never kicks
+      contact_margin_N: 500.0     # least force either pinion must keep on its flank (acceptance margin; analysis "contact")
     dob:
-      cutoff_Hz: 20.0             # Q-filter cut-off g / (2 pi)
+      cutoff_Hz: 5.0              # Q-filter cut-off g / (2 pi): a scale-fed observer at 20 Hz leaves 7 dB of gain margin at the scale; 5 Hz keeps 12 dB there at a useful speed crossover (ckdrive design)
       nominal_mass_scale: 1.0     # nominal mass M_n = scale * (carriage + reflected motors)
       velocity_source: scale      # scale: differentiated linear scale; motor: master motor speed (unstable here, see ck_dob_pkg.stage)
     baseline:

@@ -1,0 +1,91 @@
+"""Commissioning acceptance on recorded runs (direct executor, default parameters): the axis holds
+still in its dwells and both pinions keep their flanks, as ``ckdrive analyze`` reads the bag."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ck_analysis import standstill as st
+from ck_analysis.analyze import HOLD_BOUND_M, analyze_bag
+from ck_contract.scenarios import builtin_scenario, iso230_2_cycle, iso230_2_targets_m
+from ck_drive.run_spec import prepare
+from ck_drive.runner import execute
+
+
+def _record(tmp: Path, name: str, scenario: dict | None = None, **overrides) -> dict:
+    bag = tmp / f"{name}.mcap"
+    if scenario is None:
+        spec = prepare(name, bag_path=bag, overrides=overrides)
+    else:
+        path = tmp / f"{name}.json"
+        import json
+
+        path.write_text(json.dumps(scenario), encoding="utf-8")
+        spec = prepare(name, scenario_file=str(path), bag_path=bag, overrides=overrides)
+    assert execute(spec, show_progress=False).complete
+    return analyze_bag(bag)
+
+
+@pytest.fixture(scope="module")
+def step(tmp_path_factory) -> dict:
+    return _record(tmp_path_factory.mktemp("step"), "step")
+
+
+@pytest.fixture(scope="module")
+def short_iso(tmp_path_factory) -> dict:
+    """The ISO 230-2 cycle over its first three targets, one run: twelve dwells after rapids."""
+    spec, _, duration_s = iso230_2_cycle(iso230_2_targets_m()[:3], runs=1)
+    scenario = {**builtin_scenario("iso230_2"), "name": "short_iso", "trajectory": spec, "duration_s": duration_s}
+    scenario["analysis"] = {"groups": ["preload"]}
+    return _record(tmp_path_factory.mktemp("iso"), "short_iso", scenario)
+
+
+def test_step_holds_within_half_a_micrometre_after_in_position(step: dict) -> None:
+    hold = step["hold"]
+    assert hold["dwells"] >= 1
+    assert hold["max_deviation_um"] <= HOLD_BOUND_M * 1e6
+    assert hold["dwells_beyond_bound"] == 0.0
+
+
+def test_step_settles_into_the_two_percent_band(step: dict) -> None:
+    assert "settling_time_ms" in step["tracking"]
+    assert 0.0 < step["tracking"]["settling_time_ms"] < 500.0
+
+
+def test_iso_dwells_hold_within_half_a_micrometre(short_iso: dict) -> None:
+    hold = short_iso["hold"]
+    assert hold["dwells"] >= 6
+    assert hold["max_deviation_um"] <= HOLD_BOUND_M * 1e6
+
+
+@pytest.mark.parametrize("fixture", ["step", "short_iso"])
+def test_both_flanks_stay_loaded_above_the_margin(fixture: str, request) -> None:
+    contact = request.getfixturevalue(fixture)["contact"]
+    assert contact["master_min_kN"] >= contact["margin_kN"]
+    assert contact["slave_min_kN"] >= contact["margin_kN"]
+    assert contact["master_open_ms"] == contact["slave_open_ms"] == 0.0
+    assert contact["master_flank_changes"] == contact["slave_flank_changes"] == 0.0
+
+
+def test_ideal_step_opens_a_flank_and_the_contact_group_says_so(tmp_path: Path) -> None:
+    contact = _record(tmp_path, "step_ideal")["contact"]
+    assert min(contact["master_min_kN"], contact["slave_min_kN"]) < contact["margin_kN"]
+    assert contact["master_below_margin_ms"] + contact["slave_below_margin_ms"] > 0.0
+
+
+def test_flank_counting_on_known_forces() -> None:
+    force = np.array([5.0, 3.0, 0.0, 0.0, 2.0, -1.0, 0.0, -2.0, 4.0])
+    assert st.flank_changes(force) == 2
+    assert st.open_time_s(force, 1e-3) == pytest.approx(3e-3)
+    assert st.below_margin_time_s(force, 2.5, 1e-3) == pytest.approx(6e-3)
+
+
+def test_dwells_are_the_rests_of_the_reference() -> None:
+    t = np.arange(8) * 1e-3
+    x = np.array([0.0, 0.0, 1.0, 2.0, 2.0, 2.0, 3.0, 3.0])
+    v = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    got = st.dwells(t, x, v)
+    assert [(d.first, d.end) for d in got] == [(0, 2), (4, 6), (7, 8)]
