@@ -34,6 +34,22 @@ from ck_master_ctrl_pkg.friction_ff import FrictionFeedforward
 from ck_master_ctrl_pkg.trajectory import RefSample
 
 
+def single_cascade_params(params: Mapping[str, Value]) -> dict[str, Value]:
+    """The parameter set a :class:`MasterController` runs with on the one-motor drive (``control.drive
+    = single``): the ``single.*`` gains and friction feedforward in place of the master's, no observer
+    compensation, and the backlash compensation as a reversal speed pulse whose integral is the play:
+    amplitude ``b / tau``, decay time ``tau = single.backlash_pulse_time_s``, ``b`` the total backlash
+    at the pitch line (with the scale closing the loop a position offset would count twice; the pulse
+    crosses the play fast instead, docs/reference.md §5)."""
+    tau_s = float(params["single.backlash_pulse_time_s"])
+    mapped = {f"master.{name}": params[f"single.{name}"] for name in (
+        "position_gain_per_s", "speed_gain_Nms_per_rad", "speed_integral_time_s", "friction_ff_N",
+        "friction_ff_viscous_Ns_per_m")}
+    return {**params, **mapped, "master.dob_compensation": False,
+            "master.reversal_pulse_m_s": derive(params).total_backlash_m / tau_s,
+            "master.reversal_pulse_time_s": tau_s}
+
+
 def may_integrate(raw_output: float, limit: float, error: float) -> bool:
     """Conditional-integration rule for a PI(D) law whose integral adds to the output with a positive gain.
 

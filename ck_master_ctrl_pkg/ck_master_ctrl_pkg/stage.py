@@ -1,7 +1,9 @@
 """The master node's work for one step, shared by the node and the direct executor.
 
-Dual drive: :class:`~ck_master_ctrl_pkg.master_law.MasterController`; single-motor baseline:
-:class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection trips here,
+Dual drive: :class:`~ck_master_ctrl_pkg.master_law.MasterController`; one-motor drive
+(``single``): the same cascade with the one-motor gains and backlash pulse
+(:func:`~ck_master_ctrl_pkg.master_law.single_cascade_params`); the paper's baseline
+(``single_pid``): :class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection trips here,
 as a CNC drive's position controller does.
 """
 
@@ -14,7 +16,7 @@ from ck_contract.derived import initial_preload_N
 from ck_contract.errors import CkDriveError
 from ck_contract.timebase import time_s
 from ck_master_ctrl_pkg.baseline import BaselinePid
-from ck_master_ctrl_pkg.master_law import MasterController
+from ck_master_ctrl_pkg.master_law import MasterController, single_cascade_params
 from ck_master_ctrl_pkg.trajectory import RefSample, make_trajectory
 
 
@@ -29,8 +31,10 @@ class MasterStage:
         self._period_s = float(params["control.period_s"])
         self._limit_m = float(params["protection.following_error_limit_m"])
         self._sample = make_trajectory(trajectory_spec).sample
-        self._dual = params["control.drive"] == "dual"
-        self._master_step = MasterController(params).step
+        drive = params["control.drive"]
+        self._dual = drive == "dual"
+        self._pid = drive == "single_pid"
+        self._master_step = MasterController(params if self._dual else single_cascade_params(params)).step
         self._baseline_step = BaselinePid(params).step
         self._initial_preload_N = initial_preload_N(params)
 
@@ -51,11 +55,11 @@ class MasterStage:
                 f"following-error trip at step {k}: |x_ref - x_scale| = {abs(error_m) * 1e3:.3f} mm exceeds "
                 f"protection.following_error_limit_m = {self._limit_m * 1e3:.3f} mm"
             )
-        if self._dual:
+        if self._pid:
+            torque_Nm = self._baseline_step(ref, scale_position_m)
+        else:
             torque_Nm = self._master_step(
                 ref, scale_position_m, master_speed_rad_s, 0.0 if dob_prev_N is None else dob_prev_N,
                 self._initial_preload_N if preload_prev_N is None else preload_prev_N,
             )
-        else:
-            torque_Nm = self._baseline_step(ref, scale_position_m)
         return torque_Nm, ref

@@ -28,7 +28,7 @@ def test_executor_matches_direct_bit_for_bit(bags: dict[str, Path], executor: st
     reference = messages_by_topic(bags["direct"])
     other = messages_by_topic(bags[executor])
     assert sorted(other) == sorted(reference)
-    n_steps = 500
+    n_steps = prepare("step", bag_path=Path("unused.mcap")).n_steps  # 0.6 s at 1 ms
     for topic, msgs in reference.items():
         assert len(msgs) == n_steps, topic
         assert len(other[topic]) == n_steps, topic

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -37,19 +39,33 @@ def test_every_loop_is_stable(params) -> None:
 
 
 def test_default_gains_meet_their_targets(loops) -> None:
-    position, speed = margins_grid(loops["position"]), margins_grid(loops["speed"])
+    position = margins_grid(loops["position"])
     assert position.phase_margin_deg == pytest.approx(TARGETS.position_phase_margin_deg, abs=0.5)
-    # the speed crossover is the largest that keeps both margins: one of them sits on its target
-    assert position.gain_margin_dB > TARGETS.position_gain_margin_dB - 0.1
-    assert speed.phase_margin_deg > TARGETS.speed_phase_margin_deg - 0.5
-    assert min(position.gain_margin_dB - TARGETS.position_gain_margin_dB,
-               speed.phase_margin_deg - TARGETS.speed_phase_margin_deg) < 0.5
-    # the force loop's |T| stays at (rounding: within 0.1 dB of) -3 dB at and above the target ...
+    assert position.gain_margin_dB > TARGETS.position_gain_margin_dB
+    # the force loop's |T| stays at or below -3 dB at and above the target, and its input keeps the
+    # break floors; the tuner's gain sits on one of the two bounds
     force = complementary(loops["force"])
-    assert peak_dB(force, TARGETS.force_bandwidth_Hz)[0] == pytest.approx(-3.01, abs=0.1)
-    # ... so its -3 dB bandwidth is at most the target
+    force_margins = margins_grid(loops["force"])
+    assert peak_dB(force, TARGETS.force_bandwidth_Hz)[0] <= -3.01 + 0.1
+    assert force_margins.gain_margin_dB > TARGETS.break_gain_margin_dB - 0.1
+    assert force_margins.phase_margin_deg > TARGETS.break_phase_margin_deg
     assert bandwidth_Hz(force) <= TARGETS.force_bandwidth_Hz
     assert margins_grid(loops["baseline"]).phase_margin_deg == pytest.approx(TARGETS.baseline_phase_margin_deg, abs=0.5)
+
+
+def test_scale_break_keeps_the_floors_and_the_torque_break_is_named(params, loops) -> None:
+    """Broken at the scale signal (master and DOB both read it) the loop keeps 12 dB / 45°; broken
+    at the torque command it does not, and the design report says so with the reason."""
+    from ck_analysis.design.report import _break_margins
+
+    scale = margins_grid(loops["scale"])
+    assert scale.gain_margin_dB >= TARGETS.break_gain_margin_dB
+    assert scale.phase_margin_deg >= TARGETS.break_phase_margin_deg
+    margins = {name: dataclasses.asdict(margins_grid(loop_transfer(params, name)))
+               for name in ("torque", "scale", "force")}
+    rows = {row["break"]: row for row in _break_margins(margins)}
+    assert rows["scale"]["met"] and rows["force"]["met"]
+    assert not rows["torque"]["met"] and "band-stop" in rows["torque"]["reason"]
 
 
 @pytest.mark.parametrize("scale", [0.99, 1.01])

@@ -31,7 +31,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario and record it to one MCAP")
     run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help=f"one of: {', '.join(SCENARIO_NAMES)}")
     run.add_argument("--executor", default="direct", help="direct | composed | processes")
-    run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (baseline)")
+    run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (one-motor cascade) | "
+                                                  "single_pid (the paper's PID)")
     run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own")
     run.add_argument("--bag", metavar="PATH", help="bag path (default bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")

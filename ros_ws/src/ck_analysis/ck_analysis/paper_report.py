@@ -149,11 +149,11 @@ class Comparison:
 
 
 def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], results: Mapping[str, Any],
-                     figures: tuple[str, ...] = ()) -> Table:
-    """Baseline (single) and proposed (dual) drive, the paper's values beside ours, and the ratios."""
+                     figures: tuple[str, ...] = (), baseline: str = "single") -> Table:
+    """Baseline (the ``baseline`` drive) and proposed (dual) drive, the paper's values beside ours, and the ratios."""
     cells, records = [], []
     for row in rows:
-        paths = [metric(f"{row.scenario}_{drive}", row.group, row.name) for drive in ("single", "dual")]
+        paths = [metric(f"{row.scenario}_{drive}", row.group, row.name) for drive in (baseline, "dual")]
         single, dual = (lookup(results, path) for path in paths)
         ratio = single / dual if single is not None and dual not in (None, 0.0) else None
         paper_ratio = (row.paper_single / row.paper_dual
@@ -167,7 +167,7 @@ def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], r
         else:
             said = f"The paper's baseline is {fmt(paper_ratio)} times its dual drive, ours {fmt(ratio)} times."
         difference = f"{said} {row.why}"
-        source = f"{row.scenario}_{{single,dual}}.{row.group}.{row.name}"
+        source = f"{row.scenario}_{{{baseline},dual}}.{row.group}.{row.name}"
         cells.append([row.quantity, fmt(row.paper_single), fmt(single), fmt(row.paper_dual), fmt(dual), row.unit,
                       f"`{source}`", difference])
         records.append({"quantity": row.quantity, "unit": row.unit, "paper_single": row.paper_single,
@@ -336,9 +336,14 @@ def build_tables(results: Mapping[str, Any]) -> list[Table]:
     tables += [value_table(title, definitions, rows, results, figures)
                for title, definitions, rows, figures in _tables_3_to_6()]
     tables.append(comparison_table(
-        "Table 7: baseline (single motor, PID) against the dual drive",
-        "docs/metrics.md § tracking, § disturbance, § reversal", TABLE7, results,
+        "Table 7: baseline (single motor, commissioned cascade with backlash compensation) against the dual drive",
+        "docs/metrics.md § tracking, § disturbance, § reversal, § positioning", TABLE7, results,
         tuple(f"{s}_dual_vs_single" for s in ("accuracy_10s", "step", "reversal_disturbance")),
+    ))
+    tables.append(comparison_table(
+        "Table 7b: the paper's baseline (single motor, PID on the scale) against the dual drive",
+        "docs/metrics.md § tracking, § disturbance, § reversal, § positioning", TABLE7, results,
+        baseline="single_pid",
     ))
     return tables
 

@@ -61,7 +61,7 @@ def _nonneg(hi: float | None = None) -> Spec:
 
 SCHEMA: dict[str, Spec] = {
     "control.period_s": Spec(float, 1e-5, 0.01),
-    "control.drive": Spec(str, choices=("dual", "single")),
+    "control.drive": Spec(str, choices=("dual", "single", "single_pid")),
     "plant.substeps": Spec(int, 1, 1000),
     "motor.inertia_kgm2": _pos(10.0),
     "motor.viscous_Nms_per_rad": _nonneg(100.0),
@@ -129,6 +129,12 @@ SCHEMA: dict[str, Spec] = {
     "dob.cutoff_Hz": _pos(1e4),
     "dob.nominal_mass_scale": Spec(float, 0.1, 10.0),
     "dob.velocity_source": Spec(str, choices=("scale", "motor")),
+    "single.position_gain_per_s": _pos(1e4),
+    "single.speed_gain_Nms_per_rad": _pos(1e4),
+    "single.speed_integral_time_s": _pos(10.0),
+    "single.friction_ff_N": _nonneg(1e6),
+    "single.friction_ff_viscous_Ns_per_m": _nonneg(1e7),
+    "single.backlash_pulse_time_s": _pos(1.0),
     "baseline.kp_N_per_m": _pos(1e13),
     "baseline.ki_N_per_m_s": _nonneg(1e15),
     "baseline.kd_Ns_per_m": _nonneg(1e12),

@@ -24,7 +24,7 @@ from ck_master_ctrl_pkg.trajectory import MoveTrajectory, make_trajectory
 from ck_plant_pkg.injector import make_profile
 
 EXECUTORS = ("direct", "composed", "processes")
-DRIVES = ("dual", "single")
+DRIVES = ("dual", "single", "single_pid")
 
 
 @dataclass

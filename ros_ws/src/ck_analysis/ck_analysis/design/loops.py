@@ -17,7 +17,10 @@ by breaking one feedback signal at one consumer with every other loop closed:
 - ``force``: slave mesh force ``F_s`` into the slave law (master loops and DOB closed);
 - ``dob``: the estimate ``d_hat`` into the master law (the observer's compensation loop);
 - ``sync``: slave motor speed ``w_s`` into the slave law's speed coupling;
-- ``baseline``: scale position ``x`` into the single-motor PID.
+- ``baseline``: scale position ``x`` into the single-motor PID (``control.drive = single_pid``).
+
+With ``control.drive = single`` the ``position``, ``speed`` and ``torque`` breaks are those of the
+one-motor cascade.
 
 ``L = -y / u`` with ``u`` injected at the consumer and ``y`` the plant's signal, so the loop is
 stable with margins read on ``L`` as for a negative-feedback loop.
@@ -31,6 +34,7 @@ import control
 
 from ck_analysis.design.control_laws import baseline_law, disturbance_observer, master_law, slave_law
 from ck_analysis.design.plant_model import sampled_plant
+from ck_master_ctrl_pkg.master_law import single_cascade_params
 
 Params = Mapping[str, float | int | str | bool]
 
@@ -52,10 +56,13 @@ def _rename_input(sys: control.StateSpace, old: str, new: str) -> control.StateS
 
 
 def drive_blocks(p: Params, feed_sign: int = 0) -> list[control.StateSpace]:
-    """Plant and control-law blocks of the drive in ``control.drive`` mode (single: baseline PID)."""
+    """Plant and control-law blocks of the drive in ``control.drive`` mode (single: the master's cascade
+    with the one-motor gains, no observer; single_pid: the paper's baseline PID)."""
     plant = sampled_plant(p, feed_sign)
-    if p["control.drive"] == "single":
+    if p["control.drive"] == "single_pid":
         return [plant, baseline_law(p)]
+    if p["control.drive"] == "single":
+        return [plant, master_law(single_cascade_params(p))]
     return [plant, master_law(p), slave_law(p), disturbance_observer(p)]
 
 
@@ -75,7 +82,7 @@ def loop_transfer(p: Params, loop: str, feed_sign: int = 0) -> control.StateSpac
     """Loop transfer function ``L`` (SISO, discrete) of one of :data:`LOOP_BREAKS`."""
     signal, _ = LOOP_BREAKS[loop]
     if loop == "speed":
-        p = {**p, "master.position_gain_per_s": 0.0}
+        p = {**p, "master.position_gain_per_s": 0.0, "single.position_gain_per_s": 0.0}
     return -closed_loop(p, [f"{signal}_loop"], [signal], feed_sign, open_at=loop)
 
 

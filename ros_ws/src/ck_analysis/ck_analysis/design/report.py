@@ -77,7 +77,7 @@ def round_sig(x: float, digits: int = TUNED_DIGITS) -> float:
 
 
 def _loops(p: Params) -> dict[str, dict[str, Any]]:
-    single = {**p, "control.drive": "single"}
+    single = {**p, "control.drive": "single_pid"}
     out: dict[str, dict[str, Any]] = {}
     for name in LOOP_BREAKS:
         loop = loop_transfer(single if name == "baseline" else p, name)
@@ -225,7 +225,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         },
         "stability": {
             "dual_spectral_radius": spectral_radius(p),
-            "baseline_spectral_radius": spectral_radius({**p, "control.drive": "single"}),
+            "baseline_spectral_radius": spectral_radius({**p, "control.drive": "single_pid"}),
         },
         "stiffness": stiff,
         "strength": strength,
@@ -253,7 +253,7 @@ def _write_plots(p: Params, loops: Mapping[str, Mapping[str, Any]], ident: Mappi
     written = []
     for name in plots.LOOP_TITLES:
         path = folder / f"bode_{name}.png"
-        q = {**p, "control.drive": "single"} if name == "baseline" else p
+        q = {**p, "control.drive": "single_pid"} if name == "baseline" else p
         fields = {f.name: loops[name][f.name] for f in dataclasses.fields(Margins)}
         plots.loop_bode(q, name, Margins(**fields), path)
         written.append(str(path))
@@ -303,7 +303,8 @@ def format_design(result: Mapping[str, Any]) -> str:
     lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
                  f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
     lines.append(f"  at every break (floor GM {TARGETS.break_gain_margin_dB:g} dB, "
-                 f"PM {TARGETS.break_phase_margin_deg:g}°; the position loop's PM {TARGETS.position_phase_margin_deg:g}° is the paper's):")
+                 f"PM {TARGETS.break_phase_margin_deg:g}°; the position loop's PM "
+                 f"{TARGETS.position_phase_margin_deg:g}° is the paper's):")
     for row in result["break_margins"]:
         verdict = "met" if row["met"] else row["reason"]
         lines.append(f"    {row['break']:<7} GM {_f(row['gain_margin_dB'], '5.1f')} dB  "

@@ -174,7 +174,7 @@ def _pid_at(p: Params, plant: control.StateSpace, crossover_Hz: float, t: Tuning
 
 def baseline_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     """Baseline PID of the single-motor drive for the phase-margin target (see module text)."""
-    single = {**p, "control.drive": "single"}
+    single = {**p, "control.drive": "single_pid"}
     plant = sampled_plant(single)[0, 0]
 
     def excess_dB(crossover_Hz: float) -> float:
@@ -226,11 +226,40 @@ def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:
     return trials[fraction] if fraction in trials else cascade_gains(p, fraction, t)
 
 
+def single_gains_at(p: Params, fraction: float, t: TuningTargets) -> dict[str, float]:
+    """One-motor cascade (``control.drive = single``) at a speed crossover of ``fraction`` times its
+    first mode: speed PI on the rigid one-motor inertia, ``Kp`` for the baseline's phase margin."""
+    q = {**p, "control.drive": "single"}
+    w_s = fraction * 2.0 * math.pi * modes(q)[0].frequency_Hz
+    gains = {"single.speed_gain_Nms_per_rad": w_s * _rigid_inertia_kg_m2(q),
+             "single.speed_integral_time_s": t.speed_integral_ratio / w_s}
+    unit = loop_transfer({**q, **gains, "single.position_gain_per_s": 1.0}, "position")
+
+    def excess_deg(kp: float) -> float:
+        return margins_grid(kp * unit).phase_margin_deg - t.baseline_phase_margin_deg
+
+    gains["single.position_gain_per_s"] = _root(excess_deg, 0.5, 1e4, 2.0)
+    return gains
+
+
+def single_gains(p: Params, t: TuningTargets) -> dict[str, float]:
+    """One-motor cascade at the largest speed crossover keeping the position loop's gain margin and
+    the speed loop's phase margin (the rules of :func:`tuned_cascade`, with the scale break)."""
+    q = {**p, "control.drive": "single"}
+
+    def excess(fraction: float) -> float:
+        return margin_excess({**q, **single_gains_at(p, fraction, t)}, t)
+
+    lo, hi, grow = FRACTION_SEARCH
+    return single_gains_at(p, _root(excess, lo, hi, grow, FRACTION_XTOL), t)
+
+
 def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
     """All tuned gains (parameter name -> value) of the parameter set ``p``."""
     t = targets or TuningTargets()
     gains = tuned_cascade(p, t)
     gains.update(baseline_gains({**p, **gains}, t))
+    gains.update(single_gains({**p, **gains}, t))
     return gains
 
 
