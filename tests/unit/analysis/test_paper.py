@@ -106,19 +106,20 @@ def test_report_text_holds_every_table_the_runs_and_their_notes():
 def test_plan_runs_the_longest_first_and_adds_the_sensitivity_runs():
     jobs = plan_jobs(["step", "iso230_2"], sensitivity=True)
     names = [j.name for j in jobs]
-    assert names[:2] == ["iso230_2_dual", "iso230_2_single"]
-    assert {"step_dual", "step_single", "accuracy_10s_dual", "sensitivity_control_only"} <= set(names)
+    assert names[:3] == ["iso230_2_dual", "iso230_2_single", "iso230_2_single_pid"]
+    assert {"step_dual", "step_single", "step_single_pid", "accuracy_10s_dual",
+            "sensitivity_control_only"} <= set(names)
     assert not any(j.figures for j in jobs if j.name.startswith(("sensitivity_", "iso230_2_")))  # long or many
     assert all(j.figures for j in jobs if j.name.startswith(("step_", "accuracy_10s_")))
-    assert [j.name for j in plan_jobs(["step"], sensitivity=False)] == ["step_dual", "step_single"]
+    assert [j.name for j in plan_jobs(["step"], sensitivity=False)] == ["step_dual", "step_single", "step_single_pid"]
 
 
 def test_small_run_writes_bags_figures_report_and_results(tmp_path: Path):
     results = run_paper(tmp_path, jobs=2, show_progress=False, scenarios=("step",), sensitivity=False)
-    assert set(results["runs"]) == {"step_dual", "step_single"}
+    assert set(results["runs"]) == {"step_dual", "step_single", "step_single_pid"}
     for name, run in results["runs"].items():
         assert (tmp_path / run["bag"]).is_file() and run["bag"] == f"bags/{name}.mcap"
-        assert run["analysis"]["scenario"] == "step" and run["drive"] == name.split("_")[1]
+        assert run["analysis"]["scenario"] == "step" and run["drive"] == name.removeprefix("step_")
         assert "tracking" in run["analysis"] and "control_share_pct" in run["budget"]
     figures = results["figures"]
     assert "figures/step_dual_vs_single.png" in figures and "figures/step_dual_budget.png" in figures

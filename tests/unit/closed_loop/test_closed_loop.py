@@ -6,10 +6,13 @@ gets, not a drive tuned for the test.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from ck_contract.derived import derive
+from ck_contract.params import read_params_file
 from ck_contract.scenarios import ACCEL_M_S2, JERK_M_S3, RAPID_M_S
 
 from .capture import Capture, run
@@ -31,21 +34,23 @@ def reversal_single() -> Capture:
 
 
 def test_dual_drive_tracks_a_position_step(step_dual: Capture) -> None:
-    """After the 0.1 mm step the error stays in the µm range: what is left is a ±4 µm stick-slip
-    limit cycle of the DOB compensation against the Stribeck guide friction (next test)."""
-    tail = slice(-100, None)  # last 0.1 s of the 0.4 s hold
-    assert abs(step_dual.x_m[-1] - 1e-4) < 5e-6
-    assert np.max(np.abs(step_dual.error_m[tail])) < 5e-6
-    assert np.max(np.abs(step_dual.scale_m[tail] - step_dual.ref_m[tail])) < 5e-6
+    """After the 0.1 mm interpolated step the error stays in the µm range and the axis holds still."""
+    tail = slice(-100, None)  # last 0.1 s of the hold
+    assert abs(step_dual.x_m[-1] - 1e-4) < 1e-6
+    assert np.max(np.abs(step_dual.error_m[tail])) < 1e-6
+    assert np.max(np.abs(step_dual.scale_m[tail] - step_dual.ref_m[tail])) < 1e-6
 
 
-def test_standstill_limit_cycle_comes_from_the_dob_against_friction(step_dual: Capture) -> None:
-    without_dob = run("step", {"master.dob_compensation": False})
-    tail = slice(-100, None)
-    with_um = np.ptp(step_dual.error_m[tail]) * 1e6
-    without_um = np.ptp(without_dob.error_m[tail]) * 1e6
-    print(f"hold error peak-to-peak: {with_um:.2f} µm with DOB compensation, {without_um:.2f} µm without")
-    assert without_um < 1.0 < with_um
+def test_standstill_limit_cycle_of_the_papers_law_is_gone(step_dual: Capture) -> None:
+    """The paper's law (DOB at 20 Hz, no friction feedforward, no standstill rule) hunts at
+    standstill against the Stribeck guide friction; the commissioned law does not."""
+    paper_law = read_params_file(Path(__file__).parents[3] / "docs" / "paper_law.yaml")
+    paper = run("step", paper_law)
+    hold = slice(-300, None)  # the last 0.3 s of the 0.41 s hold
+    ours_um = np.ptp(step_dual.scale_m[hold]) * 1e6
+    paper_um = np.ptp(paper.scale_m[hold]) * 1e6
+    print(f"scale peak-to-peak at standstill: {ours_um:.2f} µm commissioned, {paper_um:.2f} µm the paper's law")
+    assert ours_um <= 1.0 < 3.0 < paper_um
 
 
 def test_dual_drive_holds_the_preload_within_5_percent_at_steady_state(step_dual: Capture) -> None:

@@ -38,7 +38,7 @@ CASCADE = {
     "master.position_gain_per_s": 150.0,
     **NO_PRELOAD,
 }
-PID = {"control.drive": "single", "baseline.kp_N_per_m": 2.0e8, "baseline.ki_N_per_m_s": 4.0e9,
+PID = {"control.drive": "single_pid", "baseline.kp_N_per_m": 2.0e8, "baseline.ki_N_per_m_s": 4.0e9,
        "baseline.kd_Ns_per_m": 1.5e6, "baseline.derivative_filter_Hz": 300.0}
 
 
@@ -157,7 +157,11 @@ def test_master_step_is_the_written_law(make_params: ParamsFactory) -> None:
     ref = RefSample(0.1, 0.05, 0.3)
     master = MasterController(params)
     speed_error = (kp * 2e-6 + 0.9 * 0.05) * ratio / r_m - 30.0
-    expected = kv * speed_error + d.total_mass_kg * 0.3 * r_m / ratio - (-4000.0) * r_m / ratio
+    coulomb, viscous = float(params["master.friction_ff_N"]), float(params["master.friction_ff_viscous_Ns_per_m"])
+    friction_N = coulomb * math.tanh(0.05 / float(params["master.friction_ff_velocity_m_s"])) + viscous * 0.05
+    driven_kg = float(params["carriage.mass_kg"]) + d.motor_mass_kg  # the carriage and the master's own rotor
+    # the observer has not yet seen the friction feedforward (two steps of delay): all of -d_hat compensates
+    expected = kv * speed_error + (driven_kg * 0.3 + friction_N - (-4000.0)) * r_m / ratio
     assert master.step(ref, 0.1 - 2e-6, 30.0, -4000.0) == pytest.approx(expected, rel=1e-12)
     assert not master.saturated
     integral = 1e-3 / 0.01 * speed_error  # integrated after the output: seen at the next step
@@ -240,7 +244,8 @@ def test_dob_compensation_cancels_a_constant_external_force(make_params: ParamsF
     """With an almost pure-P speed loop (Ti = 10 s) a -20 kN force leaves a static error
     d r² / (i² Kv Kp); feeding the DOB estimate forward removes it."""
     force_N = -20_000.0
-    overrides = {**CASCADE, "master.speed_integral_time_s": 10.0}
+    # the standstill rule holds the compensation while the reference rests: off here (rest window 0)
+    overrides = {**CASCADE, "master.speed_integral_time_s": 10.0, "master.rest_window_m": 0.0}
 
     def cut(t_s: float) -> float:
         return force_N if t_s >= 0.05 else 0.0

@@ -27,13 +27,14 @@ def params():
 @pytest.fixture(scope="module")
 def loops(params):
     out = {name: loop_transfer(params, name) for name in LOOPS}
-    out["baseline"] = loop_transfer({**params, "control.drive": "single"}, "baseline")
+    out["baseline"] = loop_transfer({**params, "control.drive": "single_pid"}, "baseline")
     return out
 
 
 def test_every_loop_is_stable(params) -> None:
     assert spectral_radius(params) < 1.0
     assert spectral_radius({**params, "control.drive": "single"}) < 1.0
+    assert spectral_radius({**params, "control.drive": "single_pid"}) < 1.0
     for sign in (-1, 1):  # the reducer losses of a steady feed either way
         assert spectral_radius(params, feed_sign=sign) < 1.0
 

@@ -58,9 +58,18 @@ def test_parameter_file_holds_the_tuner_output(params, step) -> None:
         assert float(params[name]) == pytest.approx(value, rel=ROUNDING), name
 
 
-def test_the_file_speed_crossover_is_the_largest_that_keeps_both_margins(params) -> None:
-    """The margin excess changes sign at the file's fraction: ≥ 0 just below it, < 0 just above."""
+def test_the_file_speed_crossover_is_the_fixed_target_beyond_the_margin_bound(params) -> None:
+    """The speed-crossover fraction is fixed by the standstill requirement (TuningTargets): the file
+    holds it, and it lies beyond the largest fraction the margin rules alone would allow (the excess
+    is negative there and positive at two thirds of it), which the design report names."""
     fraction = tuning.speed_crossover_fraction_of(params)
-    excess = {f: tuning.margin_excess({**params, **tuning.cascade_gains(params, f, TARGETS)}, TARGETS)
-              for f in (0.97 * fraction, 1.03 * fraction)}
-    assert excess[0.97 * fraction] > 0.0 > excess[1.03 * fraction]
+    assert fraction == pytest.approx(TARGETS.speed_crossover_fraction, rel=ROUNDING)
+    free = tuning.TuningTargets(speed_crossover_fraction=None)
+    excess = {f: tuning.margin_excess({**params, **tuning.cascade_gains(params, f, free)}, free)
+              for f in (2.0 / 3.0 * fraction, fraction)}
+    assert excess[2.0 / 3.0 * fraction] > 0.0 > excess[fraction]
+
+
+def test_parameter_file_holds_the_one_motor_tuner_output(params) -> None:
+    for name, value in tuning.single_gains(params, TARGETS).items():
+        assert float(params[name]) == pytest.approx(value, rel=ROUNDING), name

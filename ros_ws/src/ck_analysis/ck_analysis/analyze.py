@@ -35,8 +35,8 @@ CONTACT, HOLD = "contact", "hold"
 """Groups computed for every run: flank contact of each pinion, standstill in each dwell."""
 HOLD_SETTLE_S = 0.1
 """In-position time of a dwell (s): the hold window starts this long after the reference arrives
-(seven position-loop time constants 1/Kp at the default Kp = 70/s), and not before the tool is in
-the in-position window."""
+(about seven position-loop time constants 1/Kp at the default Kp = 67/s), and not before the scale
+reading is in the in-position window."""
 HOLD_BOUND_M = 0.5e-6
 """Standstill acceptance: the scale stays within ±0.5 µm of its mean over the hold window."""
 HOLD_MIN_SAMPLES = 10
@@ -323,7 +323,8 @@ def _hold_windows(run: _Run) -> list[tuple[int, int]]:
     windows = []
     for dwell in st.dwells(run.t, run.s.reference_m, run.s.reference_velocity_m_s):
         target = float(run.s.reference_m[dwell.first])
-        away = np.flatnonzero(np.abs(run.tool_m[dwell.first:dwell.end] - target) > IN_POSITION_WINDOW_M)
+        # in position as the CNC judges it: on its measuring system, the scale
+        away = np.flatnonzero(np.abs(run.s.scale_m[dwell.first:dwell.end] - target) > IN_POSITION_WINDOW_M)
         in_position = dwell.first + (int(away[-1]) + 1 if away.size else 0)
         begin = max(in_position, int(np.searchsorted(run.t, dwell.arrival_s + HOLD_SETTLE_S - 1e-9)))
         if dwell.end - begin >= HOLD_MIN_SAMPLES:
