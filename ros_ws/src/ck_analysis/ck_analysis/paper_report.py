@@ -227,12 +227,12 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
             Row("RMS error, sine", "µm", None, r("sine_dual", "tracking", "rms_error_um"),
                 "Mean not removed; the paper's number is lost with its table."),
             Row("overshoot, step", "%", 57.0, r("step_dual", "tracking", "overshoot_pct"),
-                "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to a "
-                "0.1 mm step, on the tool position."),
+                "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to the "
+                "0.1 mm step through the jerk-limited interpolator, on the tool position (the ideal step, "
+                "step_ideal, overshoots about 11 %)."),
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
-                "Into ±2 % of the step (2 µm) for good; at standstill the DOB compensation against the Stribeck "
-                "guide friction keeps a stick-slip limit cycle of a few µm, wider than that band, so it is left "
-                "out (tests/unit/closed_loop); the paper states no band."),
+                "Into ±2 % of the step (2 µm) for good, counted from the start of the 86 ms interpolated move "
+                "(a CNC does not command an ideal step); the paper states no band."),
             Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
                 "Until the tool stays within the 10 µm CNC in-position window of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),

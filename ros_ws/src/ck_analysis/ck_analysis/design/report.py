@@ -106,11 +106,12 @@ def _break_margins(loops: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any
         reason = ""
         if not (gm_ok and pm_ok):
             reason = (
-                f"not met: the -180° crossing at {_f(m['phase_crossover_Hz'], '.0f')} Hz lies between the speed loop's "
-                "crossover and the drive-train modes; the tuner holds the speed crossover at the largest value that "
-                "keeps the position loop's 12 dB and the speed loop's 45° (the standstill and tracking need it: "
-                "meeting 12 dB / 45° here puts the speed crossover at about 0.12 x first mode and halves Kp); a "
-                "current-setpoint band-stop filter at the modes (SINAMICS, REF §5) is the industrial cure, not built"
+                f"not met: the -180° crossing at {_f(m['phase_crossover_Hz'], '.0f')} Hz lies just above the speed "
+                "loop's crossover, below the drive-train modes; the speed crossover is fixed at "
+                f"{TARGETS.speed_crossover_fraction} x first mode because the ±0.5 µm standstill needs it (meeting "
+                "12 dB / 45° here puts it at about 0.12 x first mode and halves Kp, and the step then holds only "
+                "to 3.7 µm); a current-setpoint band-stop filter at the modes (SINAMICS, REF §5) is the "
+                "industrial cure, not built"
                 if name == "torque" else "not met at the default tuning")
         rows.append({"break": name, "cuts": what, "gain_margin_dB": m["gain_margin_dB"],
                      "phase_margin_deg": m["phase_margin_deg"], "crossover_Hz": m["crossover_Hz"],

@@ -283,7 +283,8 @@ def check_targets(p: Params, t: TuningTargets | None = None) -> list[str]:
             reason = (f"above the target |T| rises to {lift_dB:.1f} dB at {lift_Hz:.0f} Hz (first mode {f1:.1f} Hz), "
                       "so no force gain reaches the target with |T| at or below -3 dB beyond it")
         else:
-            reason = f"the force gain is below the tuner's (|T| above the target peaks at {lift_dB:.1f} dB)"
+            reason = (f"the force input's gain-margin floor ({t.break_gain_margin_dB:g} dB) holds the force gain "
+                      f"(|T| above the target peaks at {lift_dB:.1f} dB)")
         warnings.append(f"force-loop -3 dB bandwidth {bandwidth:.1f} Hz is below the "
                         f"{t.force_bandwidth_Hz:g} Hz target: {reason}")
     return warnings
