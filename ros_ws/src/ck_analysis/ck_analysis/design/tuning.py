@@ -9,7 +9,8 @@ Each step fixes one group of gains from a target, with the loops tuned before it
 3. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``; ``Kf`` is the largest gain for which
    the closed force loop ``T = L/(1+L)`` stays at or below -3 dB at and above ``f_bw =
    force_bandwidth_Hz``, found by root finding on ``max_{f ≥ f_bw} |T(f)|/|T(0)|`` (continuous in
-   ``Kf``). Where ``|T|`` rolls off monotonically this puts the -3 dB bandwidth at ``f_bw``; where a
+   ``Kf``), and at most the gain that keeps ``break_gain_margin_dB`` / ``break_phase_margin_deg`` at
+   the force input. Where ``|T|`` rolls off monotonically this puts the -3 dB bandwidth at ``f_bw``; where a
    mode lifts ``|T|`` again above ``f_bw`` the mode's peak is held at -3 dB and the bandwidth ends
    below ``f_bw`` (:func:`check_targets` says so);
 4. master position gain ``Kp`` by root finding for ``position_phase_margin_deg``;
@@ -18,11 +19,14 @@ Each step fixes one group of gains from a target, with the loops tuned before it
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
 Steps 3-4 are repeated until no gain moves by more than 0.1 % (each changes the loop the
-other sees). Unless ``speed_crossover_fraction`` fixes it, ``φ`` is the largest fraction for which
+other sees). The default targets fix ``speed_crossover_fraction`` (0.28: the standstill needs that
+speed loop, docs/results.md). Set to ``None``, ``φ`` is the largest fraction for which
 the position loop, tuned for its phase margin, keeps ``position_gain_margin_dB`` and the speed loop
 (position loop open) keeps ``speed_phase_margin_deg``: a bracketing root search (steps 1-4 at each
 trial ``φ``) on the smaller relative excess of the two margins, each falling continuously as the
-speed loop gets faster. Whichever margin reaches its target first sets ``φ``.
+speed loop gets faster, together with the margins at the breaks of ``fraction_breaks``.
+Whichever margin reaches its target first sets ``φ``. The one-motor cascade (``single.*``,
+:func:`single_gains`) follows the same rules with the baseline's phase-margin target.
 The force and position loops are linear in ``Kf`` and ``Kp`` (the gain multiplies every path of
 the broken signal), so each search scales one loop built at unit gain. Gains in SI as named.
 """
