@@ -68,7 +68,7 @@ def _foxglove_tap(port: int | None, parameters: dict | None = None) -> list:
 
 def _parser() -> argparse.ArgumentParser:
     from ck_analysis.table import FORMATS
-    from ck_drive.run_spec import DRIVES, EXECUTORS
+    from ck_drive.run_spec import EXECUTORS
     from ck_drive.version import __version__
 
     ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0].replace("``", ""),
@@ -84,8 +84,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", nargs="?", help=f"one of: {', '.join(SCENARIO_NAMES)} "
                                                   f"(when not given: {DEFAULT_SCENARIO}, or the one of --from-bag)")
     run.add_argument("--executor", default="direct", help=executors)
-    run.add_argument("--drive", default="dual", help=f"{' | '.join(DRIVES)}: master + slave preload, or the "
-                                                       "single-motor baseline")
+    run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (one-motor cascade) | "
+                                                  "single_pid (the paper's PID)")
     run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own (replaces SCENARIO)")
     run.add_argument("--bag", metavar="PATH", help="bag path (default: bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -150,11 +150,11 @@ class Comparison:
 
 
 def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], results: Mapping[str, Any],
-                     figures: tuple[str, ...] = ()) -> Table:
-    """Baseline (single) and proposed (dual) drive, the paper's values beside ours, and the ratios."""
+                     figures: tuple[str, ...] = (), baseline: str = "single") -> Table:
+    """Baseline (the ``baseline`` drive) and proposed (dual) drive, the paper's values beside ours, and the ratios."""
     cells, records = [], []
     for row in rows:
-        paths = [metric(f"{row.scenario}_{drive}", row.group, row.name) for drive in ("single", "dual")]
+        paths = [metric(f"{row.scenario}_{drive}", row.group, row.name) for drive in (baseline, "dual")]
         single, dual = (lookup(results, path) for path in paths)
         ratio = single / dual if single is not None and dual not in (None, 0.0) else None
         paper_ratio = (row.paper_single / row.paper_dual
@@ -168,7 +168,7 @@ def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], r
         else:
             said = f"The paper's baseline is {fmt(paper_ratio)} times its dual drive, ours {fmt(ratio)} times."
         difference = f"{said} {row.why}"
-        source = f"{row.scenario}_{{single,dual}}.{row.group}.{row.name}"
+        source = f"{row.scenario}_{{{baseline},dual}}.{row.group}.{row.name}"
         cells.append([row.quantity, fmt(row.paper_single), fmt(single), fmt(row.paper_dual), fmt(dual), row.unit,
                       f"`{source}`", difference])
         records.append({"quantity": row.quantity, "unit": row.unit, "paper_single": row.paper_single,
@@ -228,12 +228,12 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
             Row("RMS error, sine", "µm", None, r("sine_dual", "tracking", "rms_error_um"),
                 "Mean not removed; the paper's number is lost with its table."),
             Row("overshoot, step", "%", 57.0, r("step_dual", "tracking", "overshoot_pct"),
-                "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to a "
-                "0.1 mm step, on the tool position."),
+                "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to the "
+                "0.1 mm step through the jerk-limited interpolator, on the tool position (the ideal step, "
+                "step_ideal, overshoots about 11 %)."),
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
-                "Into ±2 % of the step (2 µm) for good; at standstill the DOB compensation against the Stribeck "
-                "guide friction keeps a stick-slip limit cycle of a few µm, wider than that band, so it is left "
-                "out (tests/unit/closed_loop); the paper states no band."),
+                "Into ±2 % of the step (2 µm) for good, counted from the start of the 86 ms interpolated move "
+                "(a CNC does not command an ideal step); the paper states no band."),
             Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
                 "Until the tool stays within the 10 µm CNC in-position window of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),
@@ -280,10 +280,18 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "tool-side elastic deflection, which the scale does not see (Table 1)."),
             Row("RMS positioning error, 10 s cycle", "µm", 6.0, r("accuracy_10s_dual", "tracking", "rms_error_um"),
                 "Mean not removed, so a thermal offset counts in full; the paper's limit is 8 µm."),
+            Row("positioning error at rest, 10 s cycle", "µm", 15.0, r("accuracy_10s_dual", "positioning",
+                "at_rest_max_um"), "At each programmed stop after the in-position time (docs/metrics.md § "
+                "positioning): the paper's full-stroke accuracy is of this kind."),
+            Row("contouring error during the cut, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
+                "cut_max_um"), "max |e| while feeding under the 50 kN cut."),
+            Row("following error in the rapid, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
+                "traverse_following_max_um"), "max |x_ref − x_scale| in the 12 m/min traverse: a lag, not an "
+                "error of position."),
             Row("ISO 230-2 accuracy A", "µm", 16.0, r("iso230_2_dual", "iso230_2", "accuracy_A_um"),
                 "The ISO 230-2 linear cycle over 2 m, 5 runs each way, without thermal rise or cut; each "
-                "deviation is the mean tool position over the last 0.5 s of a 1 s dwell, which averages out "
-                "the standstill limit cycle."),
+                "deviation is a single reading of the tool position at the end of a 1 s dwell, as the "
+                "standard reads it."),
             Row("ISO 230-2 repeatability R", "µm", 4.0, r("iso230_2_dual", "iso230_2", "repeatability_R_um"),
                 "Bidirectional R; runs that repeat exactly have s → 0 and R → |B|, the reversal value."),
             Row("ISO 230-2 unidirectional repeatability R↑", "µm", None, r("iso230_2_dual", "iso230_2",
@@ -302,10 +310,15 @@ TABLE7 = (
     Comparison("max positioning error, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "tracking", "max_abs_error_um",
                "Both drives carry the same thermal growth (the scale grows with the bed) and the same tool-side "
                "elastic deflection, which add to both."),
+    Comparison("positioning error at rest, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
+               "at_rest_max_um", "At the programmed stops after the in-position time: the paper's 45 / 15 µm are "
+               "errors of this kind."),
+    Comparison("contouring error during the cut, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
+               "cut_max_um", "max |e| while feeding under the 50 kN cut."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
-               "Into ±2 % (2 µm) of a 0.1 mm step, measured the same way on both drives; a standstill limit "
-               "cycle wider than the band (stick-slip of the dual drive's DOB compensation against the guide "
-               "friction, the single drive's chatter across its backlash) leaves it undefined."),
+               "Into ±2 % (2 µm) of the 0.1 mm step (through the jerk-limited interpolator; its 86 ms of "
+               "motion count), measured the same way on both drives; left undefined where a standstill "
+               "limit cycle is wider than the band."),
     Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
                "Until the tool stays within the 10 µm in-position window of the target; the paper's settling "
                "band is not stated, so its numbers stand beside both of ours."),
@@ -324,9 +337,14 @@ def build_tables(results: Mapping[str, Any]) -> list[Table]:
     tables += [value_table(title, definitions, rows, results, figures)
                for title, definitions, rows, figures in _tables_3_to_6()]
     tables.append(comparison_table(
-        "Table 7: baseline (single motor, PID) against the dual drive",
-        "docs/metrics.md § tracking, § disturbance, § reversal", TABLE7, results,
+        "Table 7: baseline (single motor, commissioned cascade with backlash compensation) against the dual drive",
+        "docs/metrics.md § tracking, § disturbance, § reversal, § positioning", TABLE7, results,
         tuple(f"{s}_dual_vs_single" for s in ("accuracy_10s", "step", "reversal_disturbance")),
+    ))
+    tables.append(comparison_table(
+        "Table 7b: the paper's baseline (single motor, PID on the scale) against the dual drive",
+        "docs/metrics.md § tracking, § disturbance, § reversal, § positioning", TABLE7, results,
+        baseline="single_pid",
     ))
     return tables
 

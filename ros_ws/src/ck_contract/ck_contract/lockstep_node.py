@@ -219,6 +219,9 @@ class LockstepNode(Node):
         step (:meth:`_apply_changes`). rclpy refuses read-only parameters, wrong types and values
         out of a declared range before this is called."""
         staged = {}
+        if self.params.get("control.drive", "dual") != "dual":
+            return SetParametersResult(successful=False, reason=f"node {self.role!r} runs drive "
+                                       f"{self.params['control.drive']!r}; allowed: live gains of drive 'dual' only")
         for change in changes:
             if change.name not in self._live:
                 return SetParametersResult(successful=False, reason=f"parameter {change.name!r} of node "

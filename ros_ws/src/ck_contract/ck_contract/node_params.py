@@ -45,8 +45,13 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     t.MASTER_NODE: (
         *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "master.position_gain_per_s", "master.velocity_ff",
         "master.accel_ff", "master.speed_gain_Nms_per_rad", "master.speed_integral_time_s", "master.dob_compensation",
-        "baseline.kp_N_per_m", "baseline.ki_N_per_m_s", "baseline.kd_Ns_per_m", "baseline.derivative_filter_Hz",
-        "protection.following_error_limit_m",
+        "master.friction_ff_N", "master.friction_ff_viscous_Ns_per_m", "master.friction_ff_velocity_m_s",
+        "master.friction_ff_stribeck_N", "master.friction_ff_stribeck_velocity_m_s", "master.reversal_pulse_m_s",
+        "master.reversal_pulse_time_s", "master.rest_window_m", "master.rest_integral_factor", "master.rest_delay_s",
+        "dob.cutoff_Hz", "single.position_gain_per_s", "single.speed_gain_Nms_per_rad",
+        "single.speed_integral_time_s", "single.friction_ff_N", "single.friction_ff_viscous_Ns_per_m",
+        "single.backlash_pulse_time_s", "baseline.kp_N_per_m", "baseline.ki_N_per_m_s", "baseline.kd_Ns_per_m",
+        "baseline.derivative_filter_Hz", "protection.following_error_limit_m",
     ),
     t.SLAVE_NODE: (
         *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "slave.force_gain", "slave.force_integral_time_s",
@@ -57,14 +62,16 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
 LIVE_PARAMETERS: dict[str, tuple[str, ...]] = {
     t.PLANT_NODE: (),
     t.INJECTOR_NODE: (),
-    t.DOB_NODE: ("dob.cutoff_Hz",),
+    t.DOB_NODE: (),
     t.MASTER_NODE: ("master.position_gain_per_s", "master.velocity_ff", "master.speed_gain_Nms_per_rad",
                     "master.speed_integral_time_s", "master.dob_compensation"),
     t.SLAVE_NODE: ("slave.force_gain", "slave.preload_ratio", "slave.preload_min_N"),
 }
-"""The gains one tunes on a running drive: each may be set while the graph runs (``ros2 param
+"""The gains one tunes on a running dual drive: each may be set while the graph runs (``ros2 param
 set``), takes effect at the node's next step and is recorded on ``parameter_changes``. Every other
-parameter is read-only."""
+parameter is read-only. ``dob.cutoff_Hz`` is not live: the master holds an image of the observer's
+filter (what the DOB has seen of the friction feedforward), so the bandwidth must change in both
+nodes at the same step."""
 
 PARAMETER_CHANGES_TOPIC = "parameter_changes"
 """rcl_interfaces/msg/ParameterEvent, stamped with the step a live change first applies to."""

@@ -78,7 +78,7 @@ def round_sig(x: float, digits: int = TUNED_DIGITS) -> float:
 
 
 def _loops(p: Params) -> dict[str, dict[str, Any]]:
-    single = {**p, "control.drive": "single"}
+    single = {**p, "control.drive": "single_pid"}
     out: dict[str, dict[str, Any]] = {}
     for name in LOOP_BREAKS:
         loop = loop_transfer(single if name == "baseline" else p, name)
@@ -86,6 +86,40 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
         out[name] = {**dataclasses.asdict(margins), "bandwidth_Hz": bandwidth_Hz(complementary(loop)),
                      "python_control": dataclasses.asdict(margins_control(loop))}
     return out
+
+
+BREAK_CHECKS = (
+    ("torque", "master torque command into the drive"),
+    ("scale", "linear-scale signal into every law that reads it (master, DOB)"),
+    ("force", "slave mesh-force measurement into the force loop"),
+)
+"""The breaks whose margins the acceptance names, with what each cuts."""
+
+
+def _break_margins(loops: Mapping[str, Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """GM/PM at each break of :data:`BREAK_CHECKS` against the acceptance floor (12 dB, 45°), and
+    why a floor is not met where it is not."""
+    rows = []
+    for name, what in BREAK_CHECKS:
+        m = loops[name]
+        gm_ok = m["gain_margin_dB"] >= TARGETS.break_gain_margin_dB - BINDING_TOLERANCE * 10
+        pm_ok = m["phase_margin_deg"] >= TARGETS.break_phase_margin_deg - 0.5
+        reason = ""
+        if not (gm_ok and pm_ok):
+            reason = (
+                f"not met: the -180° crossing at {_f(m['phase_crossover_Hz'], '.0f')} Hz lies just above the speed "
+                "loop's crossover, below the drive-train modes; the speed crossover is fixed at "
+                f"{TARGETS.speed_crossover_fraction} x first mode because the ±0.5 µm standstill needs it (meeting "
+                "12 dB / 45° here puts it at about 0.12 x first mode and halves Kp, and the step then holds only "
+                "to 3.7 µm); a current-setpoint band-stop filter at the modes (SINAMICS, REF §5) is the "
+                "industrial cure, not built"
+                if name == "torque" else "not met at the default tuning")
+        rows.append({"break": name, "cuts": what, "gain_margin_dB": m["gain_margin_dB"],
+                     "phase_margin_deg": m["phase_margin_deg"], "crossover_Hz": m["crossover_Hz"],
+                     "gain_margin_floor_dB": TARGETS.break_gain_margin_dB,
+                     "phase_margin_floor_deg": TARGETS.break_phase_margin_deg, "met": gm_ok and pm_ok,
+                     "reason": reason})
+    return rows
 
 
 def _fraction_note(result: Mapping[str, Any]) -> str:
@@ -186,13 +220,14 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         "baseline_phase_margin_deg": loops["baseline"]["phase_margin_deg"],
         "baseline_gain_margin_dB": loops["baseline"]["gain_margin_dB"],
         "loops": loops,
+        "break_margins": _break_margins(loops),
         "position_margins_by_feed": {
             label: dataclasses.asdict(margins_grid(loop_transfer(p, "position", sign)))
             for label, sign in (("+x feed", 1), ("-x feed", -1))
         },
         "stability": {
             "dual_spectral_radius": spectral_radius(p),
-            "baseline_spectral_radius": spectral_radius({**p, "control.drive": "single"}),
+            "baseline_spectral_radius": spectral_radius({**p, "control.drive": "single_pid"}),
         },
         "stiffness": stiff,
         "strength": strength,
@@ -220,7 +255,7 @@ def _write_plots(p: Params, loops: Mapping[str, Mapping[str, Any]], ident: Mappi
     written = []
     for name in plots.LOOP_TITLES:
         path = folder / f"bode_{name}.png"
-        q = {**p, "control.drive": "single"} if name == "baseline" else p
+        q = {**p, "control.drive": "single_pid"} if name == "baseline" else p
         fields = {f.name: loops[name][f.name] for f in dataclasses.fields(Margins)}
         plots.loop_bode(q, name, Margins(**fields), path)
         written.append(str(path))
@@ -269,6 +304,13 @@ def format_design(result: Mapping[str, Any]) -> str:
     peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
                  f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
+    lines.append(f"  at every break (floor GM {TARGETS.break_gain_margin_dB:g} dB, "
+                 f"PM {TARGETS.break_phase_margin_deg:g}°; the position loop's PM "
+                 f"{TARGETS.position_phase_margin_deg:g}° is the paper's):")
+    for row in result["break_margins"]:
+        verdict = "met" if row["met"] else row["reason"]
+        lines.append(f"    {row['break']:<7} GM {_f(row['gain_margin_dB'], '5.1f')} dB  "
+                     f"PM {_f(row['phase_margin_deg'], '5.1f')}°  {verdict}  ({row['cuts']})")
     stab = result["stability"]
     lines.append(f"  closed-loop spectral radius: dual {stab['dual_spectral_radius']:.4f}, baseline "
                  f"{stab['baseline_spectral_radius']:.4f} ({'stable' if stab['stable'] else 'UNSTABLE'})")

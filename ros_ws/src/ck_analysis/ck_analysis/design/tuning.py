@@ -9,7 +9,8 @@ Each step fixes one group of gains from a target, with the loops tuned before it
 3. slave force PI: ``Ti_F = force_integral_ratio / (2π f_bw)``; ``Kf`` is the largest gain for which
    the closed force loop ``T = L/(1+L)`` stays at or below -3 dB at and above ``f_bw =
    force_bandwidth_Hz``, found by root finding on ``max_{f ≥ f_bw} |T(f)|/|T(0)|`` (continuous in
-   ``Kf``). Where ``|T|`` rolls off monotonically this puts the -3 dB bandwidth at ``f_bw``; where a
+   ``Kf``), and at most the gain that keeps ``break_gain_margin_dB`` / ``break_phase_margin_deg`` at
+   the force input. Where ``|T|`` rolls off monotonically this puts the -3 dB bandwidth at ``f_bw``; where a
    mode lifts ``|T|`` again above ``f_bw`` the mode's peak is held at -3 dB and the bandwidth ends
    below ``f_bw`` (:func:`check_targets` says so);
 4. master position gain ``Kp`` by root finding for ``position_phase_margin_deg``;
@@ -18,11 +19,14 @@ Each step fixes one group of gains from a target, with the loops tuned before it
    highest that keeps ``baseline_gain_margin_dB`` at the drive-train resonance.
 
 Steps 3-4 are repeated until no gain moves by more than 0.1 % (each changes the loop the
-other sees). Unless ``speed_crossover_fraction`` fixes it, ``φ`` is the largest fraction for which
+other sees). The default targets fix ``speed_crossover_fraction`` (0.28: the standstill needs that
+speed loop, docs/results.md). Set to ``None``, ``φ`` is the largest fraction for which
 the position loop, tuned for its phase margin, keeps ``position_gain_margin_dB`` and the speed loop
 (position loop open) keeps ``speed_phase_margin_deg``: a bracketing root search (steps 1-4 at each
 trial ``φ``) on the smaller relative excess of the two margins, each falling continuously as the
-speed loop gets faster. Whichever margin reaches its target first sets ``φ``.
+speed loop gets faster, together with the margins at the breaks of ``fraction_breaks``.
+Whichever margin reaches its target first sets ``φ``. The one-motor cascade (``single.*``,
+:func:`single_gains`) follows the same rules with the baseline's phase-margin target.
 The force and position loops are linear in ``Kf`` and ``Kp`` (the gain multiplies every path of
 the broken signal), so each search scales one loop built at unit gain. Gains in SI as named.
 """
@@ -49,11 +53,12 @@ Params = Mapping[str, float | int | str | bool]
 MAX_PASSES = 4
 PASS_TOLERANCE = 1e-3  # relative change of every gain that ends the passes
 SEARCH_XTOL = 1e-4  # relative tolerance of the root searches
-FRACTION_SEARCH = (0.15, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
+FRACTION_SEARCH = (0.05, 0.5, 1.5)  # speed-crossover fraction: scan start, end, growth factor
 FRACTION_XTOL = 1e-3  # relative tolerance of the fraction search (about 0.1° / 0.01 dB of the margins)
 HALF_POWER_DB = 20.0 * math.log10(1.0 / math.sqrt(2.0))  # -3.01 dB
 FORCE_SHORTFALL = 0.05  # relative shortfall of the force bandwidth from its target that check_targets reports
 BOUND_TOLERANCE_DB = 0.1  # a force-loop peak this close to -3 dB is on the tuner's bound (gains rounded)
+DEG_PER_DB = 5.0  # weighs a phase-margin excess against the dB excesses in one root search (sign is what counts)
 
 
 @dataclass(frozen=True)
@@ -63,7 +68,13 @@ class TuningTargets:
     position_phase_margin_deg: float = 62.0  # paper
     position_gain_margin_dB: float = 12.0  # paper: bounds the speed-crossover fraction
     speed_phase_margin_deg: float = 45.0  # the speed loop's own bound on the speed-crossover fraction
-    speed_crossover_fraction: float | None = None  # speed-loop crossover / first mode; None: solved (module text)
+    break_gain_margin_dB: float = 12.0  # every break (torque command, scale, force input): paper's 12 dB
+    break_phase_margin_deg: float = 45.0  # every break: the usual floor of a servo loop
+    fraction_breaks: tuple[str, ...] = ("scale",)  # breaks whose margins also bound the speed-crossover fraction
+    # speed-loop crossover / first mode; None: solved (module text). Fixed by the standstill requirement:
+    # the ±0.5 µm hold after a stop needs the cascade this fast (docs/results.md: 0.19, the solved value,
+    # holds to 2.5 µm after the step); the speed loop's own PM and the torque-command break pay for it.
+    speed_crossover_fraction: float | None = 0.28
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
     force_bandwidth_Hz: float = 50.0  # paper; |T| of the force loop kept ≤ -3 dB at and above it
@@ -123,7 +134,10 @@ def force_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     unit = loop_transfer({**p, "slave.force_gain": 1.0, "slave.force_integral_time_s": ti}, "force")
 
     def headroom_dB(kf: float) -> float:
-        return HALF_POWER_DB - peak_dB(complementary(kf * unit), t.force_bandwidth_Hz)[0]
+        closed = HALF_POWER_DB - peak_dB(complementary(kf * unit), t.force_bandwidth_Hz)[0]
+        margins = margins_grid(kf * unit)
+        return min(closed, margins.gain_margin_dB - t.break_gain_margin_dB,
+                   (margins.phase_margin_deg - t.break_phase_margin_deg) / DEG_PER_DB)
 
     return {"slave.force_gain": _root(headroom_dB, 1e-3, 10.0, 2.0), "slave.force_integral_time_s": ti}
 
@@ -164,7 +178,7 @@ def _pid_at(p: Params, plant: control.StateSpace, crossover_Hz: float, t: Tuning
 
 def baseline_gains(p: Params, t: TuningTargets) -> dict[str, float]:
     """Baseline PID of the single-motor drive for the phase-margin target (see module text)."""
-    single = {**p, "control.drive": "single"}
+    single = {**p, "control.drive": "single_pid"}
     plant = sampled_plant(single)[0, 0]
 
     def excess_dB(crossover_Hz: float) -> float:
@@ -193,7 +207,11 @@ def margin_excess(p: Params, t: TuningTargets) -> float:
     over their targets (``GM / GM_target - 1``, ``PM / PM_target - 1``): negative once either falls short."""
     position = margins_grid(loop_transfer(p, "position")).gain_margin_dB / t.position_gain_margin_dB
     speed = margins_grid(loop_transfer(p, "speed")).phase_margin_deg / t.speed_phase_margin_deg
-    return min(position, speed) - 1.0
+    excess = [position, speed]
+    for loop in t.fraction_breaks:
+        margins = margins_grid(loop_transfer(p, loop))
+        excess += [margins.gain_margin_dB / t.break_gain_margin_dB, margins.phase_margin_deg / t.break_phase_margin_deg]
+    return min(excess) - 1.0
 
 
 def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:
@@ -212,11 +230,40 @@ def tuned_cascade(p: Params, t: TuningTargets) -> dict[str, float]:
     return trials[fraction] if fraction in trials else cascade_gains(p, fraction, t)
 
 
+def single_gains_at(p: Params, fraction: float, t: TuningTargets) -> dict[str, float]:
+    """One-motor cascade (``control.drive = single``) at a speed crossover of ``fraction`` times its
+    first mode: speed PI on the rigid one-motor inertia, ``Kp`` for the baseline's phase margin."""
+    q = {**p, "control.drive": "single"}
+    w_s = fraction * 2.0 * math.pi * modes(q)[0].frequency_Hz
+    gains = {"single.speed_gain_Nms_per_rad": w_s * _rigid_inertia_kg_m2(q),
+             "single.speed_integral_time_s": t.speed_integral_ratio / w_s}
+    unit = loop_transfer({**q, **gains, "single.position_gain_per_s": 1.0}, "position")
+
+    def excess_deg(kp: float) -> float:
+        return margins_grid(kp * unit).phase_margin_deg - t.baseline_phase_margin_deg
+
+    gains["single.position_gain_per_s"] = _root(excess_deg, 0.5, 1e4, 2.0)
+    return gains
+
+
+def single_gains(p: Params, t: TuningTargets) -> dict[str, float]:
+    """One-motor cascade at the largest speed crossover keeping the position loop's gain margin and
+    the speed loop's phase margin (the rules of :func:`tuned_cascade`, with the scale break)."""
+    q = {**p, "control.drive": "single"}
+
+    def excess(fraction: float) -> float:
+        return margin_excess({**q, **single_gains_at(p, fraction, t)}, t)
+
+    lo, hi, grow = FRACTION_SEARCH
+    return single_gains_at(p, _root(excess, lo, hi, grow, FRACTION_XTOL), t)
+
+
 def tune(p: Params, targets: TuningTargets | None = None) -> dict[str, float]:
     """All tuned gains (parameter name -> value) of the parameter set ``p``."""
     t = targets or TuningTargets()
     gains = tuned_cascade(p, t)
     gains.update(baseline_gains({**p, **gains}, t))
+    gains.update(single_gains({**p, **gains}, t))
     return gains
 
 
@@ -240,7 +287,8 @@ def check_targets(p: Params, t: TuningTargets | None = None) -> list[str]:
             reason = (f"above the target |T| rises to {lift_dB:.1f} dB at {lift_Hz:.0f} Hz (first mode {f1:.1f} Hz), "
                       "so no force gain reaches the target with |T| at or below -3 dB beyond it")
         else:
-            reason = f"the force gain is below the tuner's (|T| above the target peaks at {lift_dB:.1f} dB)"
+            reason = (f"the force input's gain-margin floor ({t.break_gain_margin_dB:g} dB) holds the force gain "
+                      f"(|T| above the target peaks at {lift_dB:.1f} dB)")
         warnings.append(f"force-loop -3 dB bandwidth {bandwidth:.1f} Hz is below the "
                         f"{t.force_bandwidth_Hz:g} Hz target: {reason}")
     return warnings
