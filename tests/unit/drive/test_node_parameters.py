@@ -65,7 +65,8 @@ def exercise(role: str, params: Reads, scenario: dict[str, Any]) -> None:
 
 
 CONFIGURATIONS = list(itertools.product(
-    ("dual", "single", "single_pid"), ("fixed", "adaptive"), ("scale", "motor"), ("rectangular", "fourier", "mean"), (True, False)))
+    ("dual", "single", "single_pid"), ("fixed", "adaptive"), ("scale", "motor"), ("rectangular", "fourier", "mean"),
+    (True, False)))
 
 
 @pytest.mark.parametrize("role", sorted(NODE_PARAMETERS))
