@@ -145,6 +145,10 @@ _Loader.add_implicit_resolver(
 )
 
 
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+"""libyaml's safe dumper where PyYAML has it (the same text as ``yaml.SafeDumper``, 5x faster)."""
+
+
 def yaml_load(text: str) -> Any:
     """Parse YAML text with the ROS 2 number rules (see :class:`_Loader`)."""
     return yaml.load(text, Loader=_Loader)
@@ -277,15 +281,15 @@ def validate(raw: Mapping[str, Any]) -> Params:
 
 
 @functools.cache
-def _default_values() -> Params:
-    """The CK61250 default file's values, read once."""
+def default_values() -> Params:
+    """The CK61250 default file's values, read once (shared: copy before changing them)."""
     return read_params_file(default_params_path())
 
 
 def _changes_note(params: Params) -> str:
     """Which drive parameters differ from the CK61250 defaults: the inputs a failed cross-check
     follows from (the ``run.`` group only chooses the scenario and never enters one)."""
-    defaults = _default_values()
+    defaults = default_values()
     changed = [name for name in SCHEMA if not name.startswith("run.") and params[name] != defaults.get(name)]
     return f" (set apart from the CK61250 defaults: {', '.join(changed)})" if changed else ""
 
@@ -295,7 +299,7 @@ def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = N
 
     A user file may hold a subset of the parameters: the CK61250 defaults fill the rest.
     """
-    merged: dict[str, Any] = dict(read_params_file(default_params_path()))
+    merged: dict[str, Any] = dict(default_values())
     if path is not None:
         merged.update(read_params_file(path))
     if overrides:
@@ -312,4 +316,4 @@ def params_to_yaml(params: Mapping[str, Value]) -> str:
         for g in groups:
             node = node.setdefault(g, {})
         node[leaf] = value
-    return yaml.safe_dump({"/**": {"ros__parameters": tree}}, sort_keys=True)
+    return yaml.dump({"/**": {"ros__parameters": tree}}, Dumper=_DUMPER, sort_keys=True)

@@ -128,7 +128,7 @@ def prepare(
     if drive not in DRIVES:
         raise ParameterError(f"drive {drive!r}; allowed: {', '.join(DRIVES)}")
     scenario = load_scenario(scenario_name, scenario_file)
-    merged: dict[str, Any] = dict(params_mod.read_params_file(params_mod.default_params_path()))
+    merged: dict[str, Any] = dict(params_mod.default_values())
     merged.update(scenario.get("overrides", {}))
     if params_file is not None:
         merged.update(params_mod.read_params_file(params_file))
