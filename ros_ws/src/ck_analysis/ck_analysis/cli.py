@@ -56,6 +56,14 @@ def _parser() -> argparse.ArgumentParser:
     pa.add_argument("--jobs", type=int, default=2)
     pa.add_argument("--no-progress", action="store_true")
 
+    st = sub.add_parser("study", help="grid or Monte Carlo study: one results-table row per run, summary plots")
+    st.add_argument("spec", metavar="SPEC.yaml", help="the study spec (docs/studies.md)")
+    st.add_argument("--out", default="out/study", metavar="DIR", help="results.parquet, bags/, plots/, summary.json")
+    st.add_argument("--no-bags", action="store_true", help="keep no bags (each run is recorded in memory and analysed)")
+    st.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask scheduler's workers")
+    st.add_argument("--workers", type=int, default=None, help="local pool size (default: the CPUs available)")
+    st.add_argument("--no-progress", action="store_true")
+
     be = sub.add_parser("bench", help="real-time factors of the executors and their messaging floors")
     be.add_argument("--json", metavar="FILE")
     be.add_argument("--repeats", type=int, default=3)
@@ -124,6 +132,20 @@ def _cmd_paper(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(a: argparse.Namespace) -> int:
+    from ck_analysis.study.runner import run_study
+    from ck_analysis.study.spec import load_spec
+    from ck_analysis.study.summary import format_summary
+
+    result = run_study(load_spec(a.spec), Path(a.out), bags=not a.no_bags, scheduler=a.scheduler,
+                       workers=a.workers, show_progress=not a.no_progress)
+    print(f"{result.planned} runs planned, {result.skipped} in the table already, {result.ran} run now "
+          f"({result.failed} failed) in {result.run_wall_s:.1f} s")
+    print(format_summary(result.summary))
+    print(f"table: {result.table_path}")
+    return 0
+
+
 def _cmd_bench(a: argparse.Namespace) -> int:
     from ck_drive.bench import format_bench, run_bench
 
@@ -138,7 +160,7 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 
 
 COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "scenarios": _cmd_scenarios, "design": _cmd_design,
-            "paper": _cmd_paper, "bench": _cmd_bench}
+            "paper": _cmd_paper, "study": _cmd_study, "bench": _cmd_bench}
 
 
 def one_line(message: str) -> str:

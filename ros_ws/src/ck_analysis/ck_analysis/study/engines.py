@@ -1,0 +1,79 @@
+"""Where a study's runs execute: a local process pool, or a Dask distributed cluster.
+
+Both call :func:`ck_analysis.study.worker.run_case` in long-lived worker processes that import
+the simulation once and run case after case (no interpreter start per run), and yield each row
+as its run finishes, in whatever order that is.
+
+- :func:`local_rows`: a :class:`concurrent.futures.ProcessPoolExecutor` of ``workers``
+  processes started by a fork server that has imported the worker module already.
+- :func:`dask_rows`: a ``distributed.Client`` connected to the scheduler at ``address``
+  (``tcp://HOST:8786``, as ``dask scheduler`` prints it); the workers must have ckdrive
+  installed. One task per run, keyed ``ckdrive-study-<hash>``.
+
+A run whose worker dies is a row with the reason (local: the pool breaks, every run still
+pending is a row saying so; Dask: the scheduler gives up on the task after its retries).
+Closing the generator early (an interrupt) cancels the runs not yet started.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from ck_analysis.study.spec import Case
+from ck_analysis.study.worker import identity, run_case
+from ck_contract.errors import CkDriveError
+
+WORKER_MODULE = "ck_analysis.study.worker"
+DASK_CONNECT_TIMEOUT_S = 30.0
+
+
+def failed_row(case: Case, reason: str) -> dict[str, Any]:
+    """The row of a run that returned no row of its own (its worker died)."""
+    return {**identity(case), "complete": False, "reason": reason, "bag": ""}
+
+
+def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> Iterator[dict[str, Any]]:
+    """Rows of ``cases`` run in a pool of ``workers`` warm processes on this machine."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([WORKER_MODULE])
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    futures: dict[Future[dict[str, Any]], Case] = {}
+    try:
+        futures = {pool.submit(run_case, case, bag_folder): case for case in cases}
+        for future in as_completed(futures):
+            try:
+                yield future.result()
+            except BrokenProcessPool as exc:
+                yield failed_row(futures[future], f"worker process died: {exc}")
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def dask_rows(cases: Sequence[Case], bag_folder: str | None, address: str) -> Iterator[dict[str, Any]]:
+    """Rows of ``cases`` run on the Dask cluster whose scheduler is at ``address``."""
+    from distributed import Client
+    from distributed import as_completed as dask_as_completed
+
+    try:
+        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; allowed: the address of a running "
+                           "Dask scheduler, e.g. tcp://HOST:8786") from None
+    futures = []
+    try:
+        futures = client.map(run_case, list(cases), bag_folder=bag_folder,
+                             key=[f"ckdrive-study-{case.hash}" for case in cases])
+        by_key = {future.key: case for future, case in zip(futures, cases, strict=True)}
+        for future in dask_as_completed(futures):
+            try:
+                yield future.result()
+            except Exception as exc:
+                yield failed_row(by_key[future.key], f"Dask task failed: {type(exc).__name__}: {exc}")
+    finally:
+        if futures:
+            client.cancel(futures)
+        client.close()

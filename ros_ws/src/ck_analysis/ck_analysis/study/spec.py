@@ -1,0 +1,209 @@
+"""A study spec (YAML) and the runs it asks for, checked and resolved before any run starts.
+
+A spec (docs/studies.md)::
+
+    seed: 20261217                # int >= 0: the Monte Carlo draws follow from it
+    samples: 100                  # draws per grid point (only with a distribution)
+    scenarios: [reversal_disturbance]
+    drives: [dual, single]
+    fixed: {plant.substeps: 10}   # parameter overrides of every run
+    parameters:
+      gear.backlash_m: {values: [1.0e-4, 2.0e-4]}          # a grid axis
+      carriage.mass_kg: {normal: {mean: 10000, std: 500}}  # a distribution
+    metrics: [tracking.max_abs_error_um]                  # the summary's key metrics
+
+The runs are the product of the case axes (:data:`CASE_AXES`: scenario, drive), the grid (every
+combination of the ``values`` parameters, in spec order) and ``samples`` draws. Draw ``i``
+takes its values from ``numpy.random.default_rng([seed, i])``, one per distributed parameter in
+spec order, so the same draw ``i`` meets every case and grid point (common random numbers) and
+a larger ``samples`` keeps the draws a smaller one made. Each run is resolved with
+:func:`ck_drive.run_spec.prepare` (every parameter and its cross-checks) before any run starts;
+its content hash is that of what its bag records as its inputs (version, scenario, drive,
+executor, period, steps, every parameter).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from ck_analysis.study.distributions import Values, Variation, parse_variation
+from ck_contract import params as params_mod
+from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
+from ck_contract.params import Value
+from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES
+from ck_drive.run_spec import DRIVES, RunSpec, prepare
+
+CASE_AXES = {"scenarios": "scenario", "drives": "drive"}
+"""Spec keys of the case axes and the row column each fills; a further axis (a preload strategy,
+say) is one more entry here and in :func:`_case_overrides`."""
+KEYS = ("seed", "samples", *CASE_AXES, "fixed", "parameters", "metrics")
+DEFAULT_METRICS = ("tracking.max_abs_error_um", "tracking.rms_error_um", "reversal.max_error_um",
+                   "disturbance.max_error_um")
+"""Key metrics of the summary when the spec names none (those a run reports)."""
+RESERVED = ("control.drive", "run.scenario", "run.scenario_file")
+"""Parameters a case axis sets: not for ``fixed`` or ``parameters``."""
+EXECUTOR = "direct"
+"""Studies run on the ``direct`` executor: the numerical reference, the same trajectories as the graph's."""
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    """A checked spec: the case axes, the fixed overrides, each parameter's variation."""
+
+    source: str
+    seed: int | None
+    samples: int
+    scenarios: tuple[str, ...]
+    drives: tuple[str, ...]
+    fixed: Mapping[str, Value]
+    parameters: Mapping[str, Variation]
+    metrics: tuple[str, ...]
+    text: str
+
+    @property
+    def grid(self) -> dict[str, Values]:
+        return {name: v for name, v in self.parameters.items() if isinstance(v, Values)}
+
+    @property
+    def distributed(self) -> dict[str, Variation]:
+        return {name: v for name, v in self.parameters.items() if not isinstance(v, Values)}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a study: its place in the plan, what varies, its resolved spec and content hash."""
+
+    run: int
+    scenario: str
+    drive: str
+    sample: int
+    values: Mapping[str, Value]
+    spec: RunSpec
+    hash: str
+
+    def with_bag(self, bag_path: Path) -> RunSpec:
+        """The run's spec recording to ``bag_path``."""
+        return dataclasses.replace(self.spec, bag_path=bag_path)
+
+
+def _error(source: str, message: str) -> ParameterError:
+    return ParameterError(f"study {source}: {message}")
+
+
+def _names(source: str, key: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
+    if not isinstance(value, list) or not value or any(v not in allowed for v in value):
+        raise _error(source, f"{key} = {value!r}; allowed: a non-empty list of {', '.join(allowed)}")
+    if len(set(value)) != len(value):
+        raise _error(source, f"{key} = {value!r} repeats an entry; allowed: distinct entries")
+    return tuple(value)
+
+
+def _int(source: str, key: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise _error(source, f"{key} = {value!r}; allowed: an integer >= {low}")
+    return value
+
+
+def parse_spec(text: str, source: str = "spec") -> StudySpec:
+    """Check a spec's YAML text; raises :class:`ParameterError` naming the bad entry."""
+    try:
+        doc = params_mod.yaml_load(text)
+    except (yaml.YAMLError, ValueError) as exc:
+        raise _error(source, f"not valid YAML: {exc}") from None
+    if not isinstance(doc, Mapping):
+        raise _error(source, f"must be a mapping of {', '.join(KEYS)}")
+    unknown = [k for k in doc if k not in KEYS]
+    if unknown:
+        raise _error(source, f"unknown entry {unknown[0]!r}; allowed: {', '.join(KEYS)}")
+    scenarios = _names(source, "scenarios", doc.get("scenarios", [DEFAULT_SCENARIO]), SCENARIO_NAMES)
+    drives = _names(source, "drives", doc.get("drives", ["dual"]), DRIVES)
+    raw_parameters = doc.get("parameters")
+    if not isinstance(raw_parameters, Mapping) or not raw_parameters:
+        raise _error(source, f"parameters = {raw_parameters!r}; allowed: a non-empty mapping NAME: {{KIND: ...}}")
+    parameters = {str(name): parse_variation(str(name), entry) for name, entry in raw_parameters.items()}
+    fixed_raw = doc.get("fixed", {})
+    if not isinstance(fixed_raw, Mapping):
+        raise _error(source, f"fixed = {fixed_raw!r}; allowed: a mapping NAME: VALUE")
+    fixed = {str(name): params_mod.check_value(str(name), value) for name, value in fixed_raw.items()}
+    reserved = [name for name in (*parameters, *fixed) if name in RESERVED]
+    if reserved:
+        raise _error(source, f"parameter {reserved[0]!r} is set by the case axes; allowed: the scenarios and "
+                     "drives lists for it")
+    both = sorted(set(fixed) & set(parameters))
+    if both:
+        raise _error(source, f"parameter {both[0]!r} is both fixed and varied; allowed: one of the two")
+    distributed = any(not isinstance(v, Values) for v in parameters.values())
+    if distributed:
+        seed = _int(source, "seed", doc.get("seed"), 0)
+        samples = _int(source, "samples", doc.get("samples"), 1)
+    else:
+        if doc.get("samples", 1) != 1:
+            raise _error(source, f"samples = {doc['samples']!r} without a distributed parameter; allowed: 1 or none")
+        seed = _int(source, "seed", doc["seed"], 0) if "seed" in doc else None
+        samples = 1
+    metrics = doc.get("metrics", list(DEFAULT_METRICS))
+    if not isinstance(metrics, list) or not metrics or not all(isinstance(x, str) and "." in x for x in metrics):
+        raise _error(source, f"metrics = {metrics!r}; allowed: a non-empty list of GROUP.METRIC names")
+    return StudySpec(source, seed, samples, scenarios, drives, fixed, parameters, tuple(metrics), text)
+
+
+def load_spec(path: str | Path) -> StudySpec:
+    """Read and check the spec file ``path``."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"study spec {str(path)!r} cannot be read: {exc}") from None
+    return parse_spec(text, repr(str(path)))
+
+
+def draws(spec: StudySpec, sample: int) -> dict[str, float]:
+    """Values of the distributed parameters in draw ``sample`` (spec order)."""
+    if not spec.distributed:
+        return {}
+    rng = np.random.default_rng([int(spec.seed or 0), sample])
+    return {name: dist.draw(rng) for name, dist in spec.distributed.items()}
+
+
+def content_hash(run: RunSpec) -> str:
+    """SHA-256 of what the run's bag records as its inputs (:attr:`RunSpec.metadata`)."""
+    return hashlib.sha256(json.dumps(run.metadata, sort_keys=True).encode()).hexdigest()
+
+
+def _case_overrides(scenario: str, drive: str) -> dict[str, Any]:
+    """Arguments of :func:`prepare` a case sets (a strategy axis would add its parameter here)."""
+    return {"scenario_name": scenario, "drive": drive}
+
+
+def plan(spec: StudySpec) -> list[Case]:
+    """Every run of ``spec``, resolved and hashed, in plan order. Raises :class:`CkDriveError`
+    naming the run and the values of a run that does not resolve (a failed cross-check)."""
+    grid = spec.grid
+    points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*(v.values for v in grid.values()))]
+    samples = [draws(spec, i) for i in range(spec.samples)]
+    cases: list[Case] = []
+    with tempfile.TemporaryDirectory(prefix="ckdrive-study-plan-") as folder:
+        stand_in = Path(folder) / "plan.mcap"  # prepare checks a bag path; each run gets its own later
+        for scenario, drive in itertools.product(spec.scenarios, spec.drives):
+            for point, (sample, drawn) in itertools.product(points, enumerate(samples)):
+                values = {**point, **drawn}
+                try:
+                    run = prepare(**_case_overrides(scenario, drive), executor=EXECUTOR,
+                                  overrides={**spec.fixed, **values}, bag_path=stand_in)
+                except (ParameterError, ScenarioError) as exc:
+                    shown = ", ".join(f"{k}={v!r}" for k, v in values.items())
+                    raise CkDriveError(f"study {spec.source}: run {len(cases)} ({scenario}, {drive}, {shown}): "
+                                       f"{exc}") from None
+                ordered = {name: values[name] for name in spec.parameters}
+                cases.append(Case(len(cases), scenario, drive, sample, ordered, run, content_hash(run)))
+    return cases

@@ -1,0 +1,96 @@
+"""What a study found, per case (scenario × drive) and key metric: spread and main effects.
+
+Only the rows of the study's plan enter, and of those only runs that completed; a key metric a
+case's runs do not report is left out with a note. Statistics over the completed runs: count,
+mean, sample standard deviation, min, 5th / 50th / 95th percentile (linear interpolation),
+max; main effects from :func:`ck_analysis.study.effects.main_effects`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ck_analysis.study.effects import main_effects
+from ck_analysis.study.spec import StudySpec
+
+PERCENTILES = (5, 50, 95)
+
+
+def numeric_parameters(spec: StudySpec) -> list[str]:
+    """The varied parameters the effects and scatter plots can use (numbers, not strings or flags)."""
+    numeric = []
+    for name, variation in spec.parameters.items():
+        values = getattr(variation, "values", None)
+        if values is None or all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+            numeric.append(name)
+    return numeric
+
+
+def cases(rows: Sequence[dict[str, Any]]) -> list[tuple[str, str]]:
+    """The (scenario, drive) cases of ``rows``, in order of first appearance."""
+    return list(dict.fromkeys((row["scenario"], row["drive"]) for row in rows))
+
+
+def column(rows: Sequence[dict[str, Any]], name: str) -> np.ndarray:
+    """Values of column ``name`` over ``rows`` as floats (NaN where missing)."""
+    return np.array([math.nan if row.get(name) is None else float(row[name]) for row in rows], dtype=float)
+
+
+def _stats(values: np.ndarray) -> dict[str, float]:
+    out = {"n": float(values.size), "mean": float(values.mean()),
+           "std": float(values.std(ddof=1)) if values.size > 1 else math.nan,
+           "min": float(values.min()), "max": float(values.max())}
+    for q in PERCENTILES:
+        out[f"p{q}"] = float(np.percentile(values, q))
+    return out
+
+
+def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per case: runs, completed, failed (with reasons), and per key metric its statistics and
+    main effects. ``rows`` are the rows of the plan."""
+    numeric = numeric_parameters(spec)
+    out: dict[str, Any] = {"cases": [], "notes": []}
+    for scenario, drive in cases(rows):
+        mine = [r for r in rows if r["scenario"] == scenario and r["drive"] == drive]
+        done = [r for r in mine if r.get("complete")]
+        case: dict[str, Any] = {"scenario": scenario, "drive": drive, "runs": len(mine), "completed": len(done),
+                                "failures": sorted({str(r.get("reason", "")) for r in mine if not r.get("complete")}),
+                                "metrics": {}}
+        for metric in spec.metrics:
+            y = column(done, metric)
+            finite = y[np.isfinite(y)]
+            if finite.size == 0:
+                out["notes"].append(f"{scenario}/{drive}: no completed run reports {metric}")
+                continue
+            fit = main_effects({name: column(done, name) for name in numeric}, y)
+            case["metrics"][metric] = {
+                **_stats(finite),
+                "effects": None if fit is None else {
+                    "centre": fit.centre, "r2": fit.r2, "n": fit.n,
+                    "by_parameter": [{"parameter": e.parameter, "span": list(e.span), "low": e.low, "high": e.high,
+                                      "effect": e.effect} for e in fit.effects],
+                },
+            }
+        out["cases"].append(case)
+    return out
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    """The summary as text: one block per case, one line per key metric, its largest effects."""
+    lines = []
+    for case in summary["cases"]:
+        lines.append(f"{case['scenario']} / {case['drive']}: {case['completed']} of {case['runs']} runs completed")
+        lines.extend(f"  failed: {reason}" for reason in case["failures"])
+        for metric, s in case["metrics"].items():
+            lines.append(f"  {metric:<34} mean {s['mean']:10.4g}  std {s['std']:9.3g}  p5 {s['p5']:10.4g}  "
+                         f"p95 {s['p95']:10.4g}  max {s['max']:10.4g}")
+            effects = s["effects"]
+            if effects:
+                top = ", ".join(f"{e['parameter']} {e['effect']:+.3g}" for e in effects["by_parameter"][:3])
+                lines.append(f"    main effects (low -> high, R² {effects['r2']:.2f}): {top}")
+    lines.extend(f"note: {note}" for note in summary["notes"])
+    return "\n".join(lines)

@@ -1,0 +1,130 @@
+"""``ckdrive study`` as a user runs it: a table row per run from its bag, resumable, the same on
+the local pool, without bags and on a 2-worker Dask LocalCluster; a tripped run is a row."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from ck_analysis.analyze import analyze_bag
+from ck_analysis.study.runner import TABLE_NAME, run_study
+from ck_analysis.study.spec import load_spec, plan
+from ck_analysis.study.worker import TIMING_COLUMNS, metric_columns
+
+CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
+# Six short runs: three trip on a following-error limit below the 0.1 mm step, three complete.
+SPEC = """
+scenarios: [step]
+drives: [dual]
+parameters:
+  protection.following_error_limit_m: {values: [0.005, 2.0e-5]}
+  carriage.mass_kg: {values: [9000, 10000, 11000]}
+metrics: [tracking.max_abs_error_um, tracking.in_position_time_ms]
+"""
+RUNS = 6
+
+
+def _study(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([CKDRIVE, "study", *args, "--no-progress"], capture_output=True, text=True, timeout=300,
+                          check=False)
+
+
+def _rows(out: Path) -> list[dict]:
+    return pq.read_table(out / TABLE_NAME).to_pylist()
+
+
+def _comparable(rows: list[dict]) -> list[dict]:
+    """Rows without what differs between engines: timings and where the bag went."""
+    return [{k: v for k, v in row.items() if k not in (*TIMING_COLUMNS, "bag")} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def spec_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "study.yaml"
+    path.write_text(SPEC, encoding="utf-8")
+    return path
+
+
+@pytest.fixture(scope="module")
+def with_bags(spec_file: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("with_bags") / "out"
+    done = _study(str(spec_file), "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert f"{RUNS} runs planned, 0 in the table already, {RUNS} run now (3 failed)" in done.stdout
+    return out
+
+
+def test_each_run_is_a_row_from_its_own_bag(with_bags: Path) -> None:
+    rows = _rows(with_bags)
+    assert [r["run"] for r in rows] == list(range(RUNS))
+    assert sorted(p.name for p in (with_bags / "bags").iterdir()) == sorted(f"{r['hash']}.mcap" for r in rows)
+    for row in rows:
+        result = analyze_bag(row["bag"])
+        assert {k: row[k] for k in metric_columns(result)} == metric_columns(result)
+        assert row["steps"] == result["steps"]
+    tripped = [r for r in rows if r["protection.following_error_limit_m"] == 2e-5]
+    assert tripped and all(not r["complete"] and "following-error trip" in r["reason"] for r in tripped)
+    assert all(r["steps"] < 500 and r["tracking.max_abs_error_um"] > 0 for r in tripped)  # analysed up to the trip
+    assert all(r["complete"] and r["reason"] == "" for r in rows if r not in tripped)
+    plots = {p.name for p in (with_bags / "plots").iterdir()}
+    assert {"hist_tracking.max_abs_error_um.png", "scatter_tracking.in_position_time_ms.png",
+            "tornado_step_dual_tracking.in_position_time_ms.png"} <= plots
+    assert (with_bags / "summary.json").is_file()
+
+
+def test_an_interrupted_study_resumes_with_the_runs_it_lacks(with_bags: Path, spec_file: Path) -> None:
+    before = _rows(with_bags)
+    again = _study(str(spec_file), "--out", str(with_bags))
+    assert again.returncode == 0, again.stderr
+    assert f"{RUNS} runs planned, {RUNS} in the table already, 0 run now" in again.stdout
+    # As an interruption leaves it: two rows kept, the other runs' bags on disk without a row.
+    table = pq.read_table(with_bags / TABLE_NAME)
+    pq.write_table(table.slice(0, 2).replace_schema_metadata(table.schema.metadata), with_bags / TABLE_NAME)
+    resumed = _study(str(spec_file), "--out", str(with_bags))
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{RUNS} runs planned, 2 in the table already, {RUNS - 2} run now" in resumed.stdout
+    after = _rows(with_bags)
+    assert _comparable(after) == _comparable(before)
+    assert after[:2] == before[:2]  # the kept rows are not run again
+    assert not list((with_bags / "bags").glob("*.part"))
+
+
+def test_local_pool_without_bags_and_dask_cluster_give_the_same_table(
+    with_bags: Path, spec_file: Path, tmp_path: Path
+) -> None:
+    from distributed import LocalCluster
+
+    spec = load_spec(spec_file)
+    local = run_study(spec, tmp_path / "local", bags=False, workers=2, show_progress=False, plots=False)
+    assert local.ran == RUNS and not (tmp_path / "local" / "bags").exists()
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        on_dask = run_study(spec, tmp_path / "dask", bags=False, scheduler=cluster.scheduler_address,
+                            show_progress=False, plots=False)
+    assert on_dask.ran == RUNS
+    expected = _comparable(_rows(with_bags))
+    assert _comparable(_rows(tmp_path / "local")) == expected
+    assert _comparable(_rows(tmp_path / "dask")) == expected
+    assert {r["bag"] for r in _rows(tmp_path / "dask")} == {""}
+
+
+def test_bad_spec_is_refused_before_any_run(tmp_path: Path) -> None:
+    spec = tmp_path / "bad.yaml"
+    spec.write_text("parameters:\n  friction.mu: {uniform: {low: 0.001, high: 0.9}}\nseed: 1\nsamples: 3\n",
+                    encoding="utf-8")
+    done = _study(str(spec), "--out", str(tmp_path / "out"))
+    assert done.returncode == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "friction.mu" in lines[0] and "0.9" in lines[0]
+    assert not (tmp_path / "out").exists()
+
+
+def test_plan_hashes_are_the_table_keys(with_bags: Path, spec_file: Path) -> None:
+    assert [c.hash for c in plan(load_spec(spec_file))] == [r["hash"] for r in _rows(with_bags)]
+    schema = pq.read_schema(with_bags / TABLE_NAME)
+    assert schema.metadata[b"ckdrive.study_spec"].decode() == SPEC
+    assert schema.field("complete").type == pa.bool_()
