@@ -70,6 +70,10 @@ def _parser() -> argparse.ArgumentParser:
     be.add_argument("--rates", default="1000,2000,4000", help="control rates in Hz")
     be.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     be.add_argument("--executors", default="direct,composed,processes")
+    be.add_argument("--sections", default="executors,study", help="executors (real-time factors) and/or study "
+                    "(runs per minute of the study runner)")
+    be.add_argument("--study-runs", type=int, default=300, help="runs of the study section")
+    be.add_argument("--study-workers", type=int, default=None, help="local pool size (default: the CPUs available)")
     return ap
 
 
@@ -146,14 +150,28 @@ def _cmd_study(a: argparse.Namespace) -> int:
     return 0
 
 
+BENCH_SECTIONS = ("executors", "study")
+
+
 def _cmd_bench(a: argparse.Namespace) -> int:
+    from ck_analysis.study.bench import format_study_bench, study_bench
+    from ck_analysis.study.runner import default_workers
     from ck_drive.bench import format_bench, run_bench
 
-    result = run_bench(
-        rates_Hz=[int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
-        executors=a.executors.split(","),
-    )
-    print(format_bench(result))
+    sections = a.sections.split(",")
+    if not sections or any(s not in BENCH_SECTIONS for s in sections):
+        raise CkDriveError(f"--sections {a.sections!r}; allowed: a comma-separated list of {', '.join(BENCH_SECTIONS)}")
+    result = {}
+    if "executors" in sections:
+        result = run_bench(
+            rates_Hz=[int(r) for r in a.rates.split(",")], repeats=a.repeats, duration_s=a.duration,
+            executors=a.executors.split(","),
+        )
+        print(format_bench(result))
+    if "study" in sections:
+        workers = default_workers() if a.study_workers is None else a.study_workers
+        result["study"] = study_bench(a.study_runs, workers, a.repeats)
+        print(format_study_bench(result["study"]))
     if a.json:
         Path(a.json).write_text(json.dumps(result, indent=2, sort_keys=True), encoding="utf-8")
     return 0
