@@ -286,3 +286,33 @@ def test_topics_of_other_types_are_skipped_and_empty_topics_kept(tmp_path):
     assert sorted(bag.topics) == ["/clock", "js"]
     assert bag.topics["/clock"].stamp_ns.tolist() == [5]
     assert bag.topics["js"].names == () and bag.topics["js"].position.shape == (0, 0)
+
+
+@pytest.mark.parametrize("break_at", [0, 1, 37, 98])
+def test_a_step_that_breaks_the_period_is_read_as_written(tmp_path, break_at):
+    """Steps repeat one period of records, which the reader takes many at a time; a step that
+    writes its topics in another order and a message of another size break it there."""
+    steps = 100
+    rng = np.random.default_rng(break_at)
+    plant, errors = rng.normal(size=(steps, 3, 4)), rng.normal(size=(steps, 4))
+    plant_enc, errors_enc = cdr.JointStateEncoder("", t.PLANT_JOINTS), cdr.JointStateEncoder("", t.ERROR_SOURCES)
+    writer = BagWriter(tmp_path / "b.mcap", metadata=METADATA)
+    writer.add_topic(PLANT, t.JOINT_STATE)
+    writer.add_topic(ERRORS, t.JOINT_STATE)
+    for k in range(steps):
+        messages = [(PLANT, plant_enc.encode(k, *plant[k].tolist())),
+                    (ERRORS, errors_enc.encode(k, errors[k].tolist()))]
+        if k == break_at:
+            messages = [(ERRORS, errors_enc.encode(k, errors[k].tolist(), errors[k].tolist())), messages[0]]
+        for topic, payload in messages:
+            writer.write(topic, k, payload)
+    writer.close(STATUS)
+    bag = read_bag(tmp_path / "b.mcap")
+    assert not bag.truncated
+    np.testing.assert_array_equal(bag.topics[PLANT].position, plant[:, 0])
+    np.testing.assert_array_equal(bag.topics[PLANT].effort, plant[:, 2])
+    np.testing.assert_array_equal(bag.topics[ERRORS].position, errors)
+    velocity = bag.topics[ERRORS].velocity
+    np.testing.assert_array_equal(velocity[break_at], errors[break_at])
+    assert np.isnan(np.delete(velocity, break_at, axis=0)).all()
+    np.testing.assert_array_equal(bag.topics[ERRORS].stamp_ns, np.arange(steps))

@@ -205,15 +205,12 @@ class _Layout:
             "itemsize": len(payload),
         })
 
-    def read(self, payloads: list[bytes]) -> _Block | None:
+    def read(self, payloads: _Payloads) -> _Block | None:
         """The fields of ``payloads`` when every one has this layout, else None."""
-        if set(map(len, payloads)) != {self.dtype.itemsize}:
+        raw = payloads.rows(self.dtype.itemsize)
+        if raw is None or not (raw[:, self.constant] == self.template).all():
             return None
-        joined = b"".join(payloads)
-        raw = np.frombuffer(joined, np.uint8).reshape(len(payloads), self.dtype.itemsize)
-        if not (raw[:, self.constant] == self.template).all():
-            return None
-        rows = np.frombuffer(joined, self.dtype)
+        rows = raw.view(self.dtype).reshape(-1)
         stamp_ns = rows["sec"].astype(np.int64) * 1_000_000_000 + rows["nanosec"]
         return _Block(self.first, stamp_ns, {run.name: rows[run.name].copy() for run in self.runs})
 
@@ -254,15 +251,16 @@ class _Channel:
         self.layout_known = False
         self.parts: list[_Block | list[Any]] = []
 
-    def read_at_once(self, payloads: list[bytes]) -> _Block | None:
+    def read_at_once(self, payloads: _Payloads) -> _Block | None:
         """``payloads`` read as one block, or None when they are not all of the channel's layout
         (its first payload fixes the layout)."""
         if not self.layout_known:
+            payload = payloads.first()
             try:
-                first = self.decode(payloads[0])
+                first = self.decode(payload)
             except _DAMAGE_ERRORS:
                 return None
-            self.layout, self.layout_known = _layout(self.msg_type, payloads[0], first), True
+            self.layout, self.layout_known = _layout(self.msg_type, payload, first), True
         return None if self.layout is None else self.layout.read(payloads)
 
     def add_value(self, value: Any) -> None:
@@ -272,6 +270,47 @@ class _Channel:
         self.parts[-1].append(value)
 
 
+class _Payloads:
+    """The payloads of one channel in a run of messages, in order: each part is one payload
+    (bytes) or the payloads of equal size of many messages (``[messages, bytes]`` uint8 array)."""
+
+    __slots__ = ("parts",)
+
+    def __init__(self) -> None:
+        self.parts: list[bytes | np.ndarray] = []
+
+    def first(self) -> bytes:
+        part = self.parts[0]
+        return part if isinstance(part, bytes) else part[0].tobytes()
+
+    def __iter__(self) -> Iterator[bytes]:
+        for part in self.parts:
+            if isinstance(part, bytes):
+                yield part
+            else:
+                yield from (row.tobytes() for row in part)
+
+    def rows(self, size: int) -> np.ndarray | None:
+        """Every payload as a row of a ``[messages, size]`` uint8 array; None unless all have ``size`` bytes."""
+        blocks: list[np.ndarray] = []
+        singles: list[bytes] = []
+        for part in self.parts:
+            if isinstance(part, bytes):
+                if len(part) != size:
+                    return None
+                singles.append(part)
+                continue
+            if part.shape[1] != size:
+                return None
+            if singles:
+                blocks.append(np.frombuffer(b"".join(singles), np.uint8).reshape(-1, size))
+                singles = []
+            blocks.append(part)
+        if singles:
+            blocks.append(np.frombuffer(b"".join(singles), np.uint8).reshape(-1, size))
+        return np.ascontiguousarray(blocks[0] if len(blocks) == 1 else np.concatenate(blocks))
+
+
 class _MessageRun:
     """Messages that follow each other in a bag: their payloads by channel id, and the channel id
     of each message in file order."""
@@ -279,21 +318,70 @@ class _MessageRun:
     __slots__ = ("channel_ids", "payloads")
 
     def __init__(self) -> None:
-        self.payloads: dict[int, list[bytes]] = {}
+        self.payloads: dict[int, _Payloads] = {}
         self.channel_ids: list[int] = []
 
-    def add(self, channel_id: int, payload: bytes) -> None:
+    def _of(self, channel_id: int) -> _Payloads:
         payloads = self.payloads.get(channel_id)
         if payloads is None:
-            payloads = self.payloads[channel_id] = []
-        payloads.append(payload)
+            payloads = self.payloads[channel_id] = _Payloads()
+        return payloads
+
+    def add(self, channel_id: int, payload: bytes) -> None:
+        self._of(channel_id).parts.append(payload)
         self.channel_ids.append(channel_id)
+
+    def add_periods(self, channel_ids: list[int], blocks: list[np.ndarray]) -> None:
+        """Add ``len(blocks[0])`` repetitions of one message on each of ``channel_ids`` in turn;
+        ``blocks[i]`` holds the payloads of ``channel_ids[i]``, one row per repetition."""
+        for channel_id, block in zip(channel_ids, blocks, strict=True):
+            self._of(channel_id).parts.append(block)
+        self.channel_ids.extend(channel_ids * len(blocks[0]))
 
     def in_file_order(self) -> Iterator[tuple[int, bytes]]:
         """``(channel id, payload)`` of every message, in file order."""
         remaining = {channel_id: iter(payloads) for channel_id, payloads in self.payloads.items()}
         for channel_id in self.channel_ids:
             yield channel_id, next(remaining[channel_id])
+
+
+_PERIOD_SEARCH_RECORDS = 64
+"""How many message records :func:`_periods` reads one by one looking for the first to repeat."""
+_MESSAGE_HEAD_BYTES = _MESSAGE_HEAD.size  # opcode, record length, channel id: what a period repeats
+
+
+def _periods(data: bytes, offset: int, size: int, run: _MessageRun) -> int:
+    """Add to ``run`` the longest sequence of message records from ``offset`` that repeats a
+    period: the records up to where the channel of the first recurs, each later period with
+    the same opcode, record length and channel id at the same place in it (checked for every
+    record, so these are the records a record-by-record reading finds). Returns the offset
+    after them; ``offset`` itself when there is no such period twice."""
+    heads: list[tuple[int, int, int]] = []  # (offset in the period, record length, channel id)
+    at = offset
+    while len(heads) < _PERIOD_SEARCH_RECORDS and at + _MESSAGE_HEAD_BYTES <= size:
+        opcode, length, channel_id = _MESSAGE_HEAD.unpack_from(data, at)
+        if opcode != Opcode.MESSAGE or length < _MESSAGE_FIELDS_BYTES:
+            return offset
+        if heads and channel_id == heads[0][2]:
+            break
+        heads.append((at - offset, length, channel_id))
+        at += _RECORD.size + length
+    else:
+        return offset
+    period = at - offset
+    n = (size - offset) // period
+    if n < 2:
+        return offset
+    table = np.frombuffer(data, np.uint8, n * period, offset).reshape(n, period)
+    head_bytes = np.concatenate([np.arange(start, start + _MESSAGE_HEAD_BYTES) for start, _, _ in heads])
+    same = (table[:, head_bytes] == table[0, head_bytes]).all(axis=1)
+    whole = n if same.all() else int(np.argmin(same))
+    if whole < 2:
+        return offset
+    blocks = [table[:whole, start + _RECORD.size + _MESSAGE_FIELDS_BYTES:start + _RECORD.size + length]
+              for start, length, _ in heads]
+    run.add_periods([channel_id for _, _, channel_id in heads], blocks)
+    return offset + whole * period
 
 
 def _chunk_records(chunk: Chunk) -> list[McapRecord | _MessageRun]:
@@ -305,7 +393,13 @@ def _chunk_records(chunk: Chunk) -> list[McapRecord | _MessageRun]:
     run = _MessageRun()
     records: list[McapRecord | _MessageRun] = [run]
     offset = 0
+    look_for_periods = True
     while offset < size:
+        if look_for_periods:
+            offset = _periods(data, offset, size, run)
+            look_for_periods = False
+            if offset >= size:
+                break
         if offset + _MESSAGE_HEAD.size <= size:
             opcode, length, channel_id = _MESSAGE_HEAD.unpack_from(data, offset)
         elif offset + _RECORD.size <= size:
@@ -324,6 +418,7 @@ def _chunk_records(chunk: Chunk) -> list[McapRecord | _MessageRun]:
             records.append(_CHUNK_PARSERS[opcode](ReadDataStream(io.BytesIO(data[start:end]))))
             run = _MessageRun()
             records.append(run)
+            look_for_periods = True
         offset = end
     return records
 
