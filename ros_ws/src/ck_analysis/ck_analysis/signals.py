@@ -103,10 +103,14 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
     if missing:
         raise BagError(f"bag has no topic {missing[0]!r} (topics: {', '.join(sorted(bag.topics)) or 'none'})")
     present = {name: bag.topics[key] for name, key in keys.items() if key is not None}
-    stamps = np.asarray(present[t.PLANT_STATE].stamp_ns, dtype=np.int64)
-    for series in present.values():
-        stamps = np.intersect1d(stamps, np.asarray(series.stamp_ns, dtype=np.int64))
-    rows = {name: _rows_of(np.asarray(series.stamp_ns, dtype=np.int64), stamps) for name, series in present.items()}
+    series_stamps = {name: np.asarray(series.stamp_ns, dtype=np.int64) for name, series in present.items()}
+    stamps = series_stamps[t.PLANT_STATE]
+    if np.all(np.diff(stamps) > 0) and all(np.array_equal(s, stamps) for s in series_stamps.values()):
+        rows = dict.fromkeys(present, np.arange(stamps.size))  # every topic on the same increasing stamps
+    else:
+        for other in series_stamps.values():
+            stamps = np.intersect1d(stamps, other)
+        rows = {name: _rows_of(other, stamps) for name, other in series_stamps.items()}
 
     def joint(name: str, field: str, joint_name: str) -> np.ndarray:
         return _column(present[name], field, joint_name, keys[name] or name)[rows[name]]
