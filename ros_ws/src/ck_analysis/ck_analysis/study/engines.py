@@ -10,8 +10,10 @@ as its run finishes, in whatever order that is.
   (``tcp://HOST:8786``, as ``dask scheduler`` prints it); the workers must have ckdrive
   installed. One task per run, keyed ``ckdrive-study-<hash>``.
 
-A run whose worker dies is a row with the reason (local: the pool breaks, every run still
-pending is a row saying so; Dask: the scheduler gives up on the task after its retries).
+A run that kills its worker on Dask (the scheduler gives up on the task, ``KilledWorker``) is a
+row with the reason. A local worker that dies breaks the pool, and which run killed it is not
+known: the study stops with :class:`CkDriveError`, the runs not finished get no row, and starting
+the study again runs them. Any other failure of the engine stops the study the same way.
 Closing the generator early (an interrupt) cancels the runs not yet started.
 """
 
@@ -24,15 +26,16 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from ck_analysis.study.spec import Case
-from ck_analysis.study.worker import identity, run_case
+from ck_analysis.study.worker import identity, ignore_interrupts, run_case
 from ck_contract.errors import CkDriveError
 
 WORKER_MODULE = "ck_analysis.study.worker"
 DASK_CONNECT_TIMEOUT_S = 30.0
+_RESUME = "the runs not finished have no row: start the study again to run them"
 
 
 def failed_row(case: Case, reason: str) -> dict[str, Any]:
-    """The row of a run that returned no row of its own (its worker died)."""
+    """The row of a run that returned no row of its own (it killed its workers)."""
     return {**identity(case), "complete": False, "reason": reason, "bag": ""}
 
 
@@ -40,22 +43,23 @@ def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> I
     """Rows of ``cases`` run in a pool of ``workers`` warm processes on this machine."""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([WORKER_MODULE])
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=ignore_interrupts)
     futures: dict[Future[dict[str, Any]], Case] = {}
     try:
         futures = {pool.submit(run_case, case, bag_folder): case for case in cases}
         for future in as_completed(futures):
             try:
-                yield future.result()
+                row = future.result()
             except BrokenProcessPool as exc:
-                yield failed_row(futures[future], f"worker process died: {exc}")
+                raise CkDriveError(f"a worker process died ({exc}); {_RESUME}") from None
+            yield row
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
 def dask_rows(cases: Sequence[Case], bag_folder: str | None, address: str) -> Iterator[dict[str, Any]]:
     """Rows of ``cases`` run on the Dask cluster whose scheduler is at ``address``."""
-    from distributed import Client
+    from distributed import Client, KilledWorker
     from distributed import as_completed as dask_as_completed
 
     try:
@@ -70,9 +74,12 @@ def dask_rows(cases: Sequence[Case], bag_folder: str | None, address: str) -> It
         by_key = {future.key: case for future, case in zip(futures, cases, strict=True)}
         for future in dask_as_completed(futures):
             try:
-                yield future.result()
+                row = future.result()
+            except KilledWorker as exc:  # the run killed every worker that took it
+                row = failed_row(by_key[future.key], f"the run killed its Dask workers: {exc}")
             except Exception as exc:
-                yield failed_row(by_key[future.key], f"Dask task failed: {type(exc).__name__}: {exc}")
+                raise CkDriveError(f"Dask task {future.key}: {type(exc).__name__}: {exc}; {_RESUME}") from None
+            yield row
     finally:
         if futures:
             client.cancel(futures)

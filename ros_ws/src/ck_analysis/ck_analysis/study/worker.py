@@ -10,6 +10,7 @@ usable recording is a row with the reason and no metrics. Nothing but a row leav
 from __future__ import annotations
 
 import os
+import signal
 import tempfile
 import time
 from pathlib import Path
@@ -25,6 +26,12 @@ MEMORY_FOLDER = Path("/dev/shm")
 TIMING_COLUMNS = ("wall_s", "run_s", "analyze_s", "run_cpu_s", "analyze_cpu_s")
 """Columns that time a run (s): wall time of the whole run, of recording and of analysing it, and
 the worker's CPU time of the last two; what differs between two engines running the same study."""
+
+
+def ignore_interrupts() -> None:
+    """Worker start-up: leave Ctrl-C to the study's process, which stops the study; a run is
+    never cut short by it (its row would say interrupted, and be kept)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def metric_columns(result: dict[str, Any]) -> dict[str, float]:
