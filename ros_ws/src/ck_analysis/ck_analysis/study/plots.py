@@ -46,7 +46,7 @@ def _histogram(rows: Sequence[dict[str, Any]], metric: str, path: Path) -> Path 
         return None
     ax.set_xlabel(metric)
     ax.set_ylabel("runs")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     return _save(fig, path)
 
 
@@ -86,7 +86,7 @@ def _scatter(rows: Sequence[dict[str, Any]], metric: str, parameters: Sequence[s
         ax.set_ylabel(metric, fontsize=8)
     if not drawn:
         return None
-    axes[0].legend(fontsize=7)
+    axes[0].legend(fontsize=7, loc="upper right")
     return _save(fig, path)
 
 
