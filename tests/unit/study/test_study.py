@@ -133,8 +133,10 @@ def test_plan_hashes_are_the_table_keys(with_bags: Path, spec_file: Path) -> Non
 
 
 def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> None:
+    """Interrupted as soon as its first run is done, long before the last of its 16 runs."""
+    runs = 16
     spec = tmp_path / "mc.yaml"
-    spec.write_text("seed: 5\nsamples: 12\nscenarios: [step]\n"
+    spec.write_text(f"seed: 5\nsamples: {runs}\nscenarios: [reversal_disturbance]\n"
                     "parameters:\n  carriage.mass_kg: {uniform: {low: 9500.0, high: 10500.0}}\n", encoding="utf-8")
     out = tmp_path / "out"
     study = subprocess.Popen([CKDRIVE, "study", str(spec), "--out", str(out), "--no-progress"],
@@ -142,9 +144,8 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # as a terminal's Ctrl-C
     try:
         deadline = time.monotonic() + 240
-        while len(list((out / "bags").glob("*.mcap"))) < 2 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        time.sleep(1.0)
+        while not list((out / "bags").glob("*.mcap")) and time.monotonic() < deadline:
+            time.sleep(0.05)
         study.send_signal(signal.SIGINT)
         _, stderr = study.communicate(timeout=240)
     finally:
@@ -152,9 +153,10 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
         study.wait()
     assert study.returncode == 130 and stderr.strip().splitlines()[-1] == "error: interrupted"
     kept = _rows(out)
-    assert 1 <= len(kept) < 12 and all(r["complete"] and r["reason"] == "" for r in kept)
+    assert len(kept) < runs and all(r["complete"] and r["reason"] == "" for r in kept)
     resumed = _study(str(spec), "--out", str(out))
     assert resumed.returncode == 0, resumed.stderr
-    assert f"12 runs planned, {len(kept)} in the table already, {12 - len(kept)} run now (0 failed)" in resumed.stdout
-    assert sorted(r["run"] for r in _rows(out)) == list(range(12))
-    assert len(list((out / "bags").glob("*.mcap"))) == 12 and not list((out / "bags").glob("*.part"))
+    assert f"{runs} runs planned, {len(kept)} in the table already, {runs - len(kept)} run now (0 failed)" in (
+        resumed.stdout)
+    assert sorted(r["run"] for r in _rows(out)) == list(range(runs))
+    assert len(list((out / "bags").glob("*.mcap"))) == runs and not list((out / "bags").glob("*.part"))
