@@ -23,11 +23,14 @@ import multiprocessing
 from collections.abc import Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ck_analysis.study.spec import Case
 from ck_analysis.study.worker import identity, ignore_interrupts, run_case
 from ck_contract.errors import CkDriveError
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 WORKER_MODULE = "ck_analysis.study.worker"
 DASK_CONNECT_TIMEOUT_S = 30.0
@@ -57,16 +60,22 @@ def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> I
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def dask_rows(cases: Sequence[Case], bag_folder: str | None, address: str) -> Iterator[dict[str, Any]]:
-    """Rows of ``cases`` run on the Dask cluster whose scheduler is at ``address``."""
-    from distributed import Client, KilledWorker
-    from distributed import as_completed as dask_as_completed
+def connect(address: str) -> Client:
+    """A Dask client of the scheduler at ``address``; :class:`CkDriveError` naming it when it cannot connect."""
+    from distributed import Client
 
     try:
-        client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
         raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; allowed: the address of a running "
                            "Dask scheduler, e.g. tcp://HOST:8786") from None
+
+
+def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> Iterator[dict[str, Any]]:
+    """Rows of ``cases`` run on the Dask cluster of ``client`` (:func:`connect`)."""
+    from distributed import KilledWorker
+    from distributed import as_completed as dask_as_completed
+
     futures = []
     try:
         futures = client.map(run_case, list(cases), bag_folder=bag_folder,
@@ -83,4 +92,3 @@ def dask_rows(cases: Sequence[Case], bag_folder: str | None, address: str) -> It
     finally:
         if futures:
             client.cancel(futures)
-        client.close()

@@ -24,7 +24,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ck_analysis.paper import _json_safe
 from ck_analysis.study import engines, table
@@ -32,6 +32,9 @@ from ck_analysis.study.plots import write_plots
 from ck_analysis.study.spec import Case, StudySpec, plan
 from ck_analysis.study.summary import summarize
 from ck_contract.errors import BagError, ParameterError
+
+if TYPE_CHECKING:
+    from distributed import Client
 
 TABLE_NAME = "results.parquet"
 FLUSH_S = 5.0
@@ -63,10 +66,10 @@ def default_workers() -> int:
     return len(os.sched_getaffinity(0))
 
 
-def _rows(todo: list[Case], bag_folder: Path | None, scheduler: str | None, workers: int) -> Iterator[dict[str, Any]]:
+def _rows(todo: list[Case], bag_folder: Path | None, client: Client | None, workers: int) -> Iterator[dict[str, Any]]:
     folder = None if bag_folder is None else str(bag_folder.resolve())
-    if scheduler:
-        return engines.dask_rows(todo, folder, scheduler)
+    if client is not None:
+        return engines.dask_rows(todo, folder, client)
     return engines.local_rows(todo, folder, min(workers, len(todo)))
 
 
@@ -82,12 +85,22 @@ def run_study(
 ) -> StudyResult:
     """Run ``spec`` into ``out_dir`` (see the module docstring) on the local pool of ``workers``
     processes (default: :func:`default_workers`) or, with ``scheduler``, on that Dask cluster."""
-    from tqdm import tqdm
-
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers = {workers!r}; allowed: an integer >= 1")
     cases = plan(spec)
+    client = engines.connect(scheduler) if scheduler else None  # before anything is written
+    try:
+        return _run_planned(spec, cases, out_dir, bags, client, workers, show_progress, plots)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, client: Client | None,
+                 workers: int, show_progress: bool, plots: bool) -> StudyResult:
+    from tqdm import tqdm
+
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         bag_folder = out_dir / "bags" if bags else None
@@ -107,7 +120,7 @@ def run_study(
     flushed = start
     try:
         if todo:
-            stream = _rows(todo, bag_folder, scheduler, workers)
+            stream = _rows(todo, bag_folder, client, workers)
             try:
                 for row in stream:
                     rows.append(row)
