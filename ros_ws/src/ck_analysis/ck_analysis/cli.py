@@ -144,6 +144,14 @@ def _parser() -> argparse.ArgumentParser:
     pa.add_argument("--jobs", type=int, default=2, help="runs in parallel")
     pa.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    st = command("study", "grid or Monte Carlo study: one results-table row per run, summary plots")
+    st.add_argument("spec", metavar="SPEC.yaml", help="the study spec (docs/studies.md)")
+    st.add_argument("--out", default="out/study", metavar="DIR", help="results.parquet, bags/, plots/, summary.json")
+    st.add_argument("--no-bags", action="store_true", help="keep no bags (each run is recorded in memory and analysed)")
+    st.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run on this Dask scheduler's workers")
+    st.add_argument("--workers", type=int, default=None, help="local pool size (default: the CPUs available)")
+    st.add_argument("--no-progress", action="store_true", help="no progress bar")
+
     be = command("bench", "real-time factors of the executors and their messaging floors")
     _json_arg(be, "every measurement")
     be.add_argument("--repeats", type=int, default=3, help="measurements of each executor and rate")
@@ -155,6 +163,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="paced runs (--pace 1, 1 kHz) with each SCHED_FIFO priority (0: ordinary scheduling); "
                          "'' for none")
     be.add_argument("--paced-only", action="store_true", help="only the paced runs")
+    be.add_argument("--sections", default="executors,study", help="executors (real-time factors, paced runs) "
+                    "and/or study (runs per minute of the study runner)")
+    be.add_argument("--study-runs", type=int, default=300, help="runs of the study section")
+    be.add_argument("--study-workers", type=int, default=None, help="local pool size (default: the CPUs available)")
     return ap
 
 
@@ -284,15 +296,43 @@ def _cmd_paper(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(a: argparse.Namespace) -> int:
+    from ck_analysis.study.runner import run_study
+    from ck_analysis.study.spec import load_spec
+    from ck_analysis.study.summary import format_summary
+
+    result = run_study(load_spec(a.spec), Path(a.out), bags=not a.no_bags, scheduler=a.scheduler,
+                       workers=a.workers, show_progress=not a.no_progress)
+    print(f"{result.planned} runs planned, {result.skipped} in the table already, {result.ran} run now "
+          f"({result.failed} failed) in {result.run_wall_s:.1f} s")
+    print(format_summary(result.summary))
+    print(f"table: {result.table_path}")
+    return 0
+
+
+BENCH_SECTIONS = ("executors", "study")
+
+
 def _cmd_bench(a: argparse.Namespace) -> int:
+    from ck_analysis.study.bench import format_study_bench, study_bench
+    from ck_analysis.study.runner import default_workers
     from ck_drive.bench import format_bench, run_bench
 
-    result = run_bench(
-        rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats,
-        duration_s=a.duration, executors=a.executors.split(","), show_progress=not a.no_progress,
-        realtime_priorities=[int(p) for p in a.realtime_priorities.split(",") if p.strip()],
-    )
-    print(format_bench(result))
+    sections = a.sections.split(",")
+    if not sections or any(s not in BENCH_SECTIONS for s in sections):
+        raise CkDriveError(f"--sections {a.sections!r}; allowed: a comma-separated list of {', '.join(BENCH_SECTIONS)}")
+    result = {}
+    if "executors" in sections:
+        result = run_bench(
+            rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats,
+            duration_s=a.duration, executors=a.executors.split(","), show_progress=not a.no_progress,
+            realtime_priorities=[int(p) for p in a.realtime_priorities.split(",") if p.strip()],
+        )
+        print(format_bench(result))
+    if "study" in sections:
+        workers = default_workers() if a.study_workers is None else a.study_workers
+        result["study"] = study_bench(a.study_runs, workers, a.repeats)
+        print(format_study_bench(result["study"]))
     if a.json:
         _write_json(a.json, result)
     return 0
@@ -300,7 +340,7 @@ def _cmd_bench(a: argparse.Namespace) -> int:
 
 COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "play": _cmd_play, "scenarios": _cmd_scenarios,
             "compare": _cmd_compare, "export": _cmd_export, "design": _cmd_design, "paper": _cmd_paper,
-            "bench": _cmd_bench}
+            "study": _cmd_study, "bench": _cmd_bench}
 
 
 def one_line(message: str) -> str:

@@ -1,0 +1,94 @@
+"""Where a study's runs execute: a local process pool, or a Dask distributed cluster.
+
+Both call :func:`ck_analysis.study.worker.run_case` in long-lived worker processes that import
+the simulation once and run case after case (no interpreter start per run), and yield each row
+as its run finishes, in whatever order that is.
+
+- :func:`local_rows`: a :class:`concurrent.futures.ProcessPoolExecutor` of ``workers``
+  processes started by a fork server that has imported the worker module already.
+- :func:`dask_rows`: a ``distributed.Client`` connected to the scheduler at ``address``
+  (``tcp://HOST:8786``, as ``dask scheduler`` prints it); the workers must have ckdrive
+  installed. One task per run, keyed ``ckdrive-study-<hash>``.
+
+A run that kills its worker on Dask (the scheduler gives up on the task, ``KilledWorker``) is a
+row with the reason. A local worker that dies breaks the pool, and which run killed it is not
+known: the study stops with :class:`CkDriveError`, the runs not finished get no row, and starting
+the study again runs them. Any other failure of the engine stops the study the same way.
+Closing the generator early (an interrupt) cancels the runs not yet started.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from typing import TYPE_CHECKING, Any
+
+from ck_analysis.study.spec import Case
+from ck_analysis.study.worker import identity, ignore_interrupts, run_case
+from ck_contract.errors import CkDriveError
+
+if TYPE_CHECKING:
+    from distributed import Client
+
+WORKER_MODULE = "ck_analysis.study.worker"
+DASK_CONNECT_TIMEOUT_S = 30.0
+_RESUME = "the runs not finished have no row: start the study again to run them"
+
+
+def failed_row(case: Case, reason: str) -> dict[str, Any]:
+    """The row of a run that returned no row of its own (it killed its workers)."""
+    return {**identity(case), "complete": False, "reason": reason, "bag": ""}
+
+
+def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> Iterator[dict[str, Any]]:
+    """Rows of ``cases`` run in a pool of ``workers`` warm processes on this machine."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload([WORKER_MODULE])
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=ignore_interrupts)
+    futures: dict[Future[dict[str, Any]], Case] = {}
+    try:
+        futures = {pool.submit(run_case, case, bag_folder): case for case in cases}
+        for future in as_completed(futures):
+            try:
+                row = future.result()
+            except BrokenProcessPool as exc:
+                raise CkDriveError(f"a worker process died ({exc}); {_RESUME}") from None
+            yield row
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def connect(address: str) -> Client:
+    """A Dask client of the scheduler at ``address``; :class:`CkDriveError` naming it when it cannot connect."""
+    from distributed import Client
+
+    try:
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; allowed: the address of a running "
+                           "Dask scheduler, e.g. tcp://HOST:8786") from None
+
+
+def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> Iterator[dict[str, Any]]:
+    """Rows of ``cases`` run on the Dask cluster of ``client`` (:func:`connect`)."""
+    from distributed import KilledWorker
+    from distributed import as_completed as dask_as_completed
+
+    futures = []
+    try:
+        futures = client.map(run_case, list(cases), bag_folder=bag_folder,
+                             key=[f"ckdrive-study-{case.hash}" for case in cases])
+        by_key = {future.key: case for future, case in zip(futures, cases, strict=True)}
+        for future in dask_as_completed(futures):
+            try:
+                row = future.result()
+            except KilledWorker as exc:  # the run killed every worker that took it
+                row = failed_row(by_key[future.key], f"the run killed its Dask workers: {exc}")
+            except Exception as exc:
+                raise CkDriveError(f"Dask task {future.key}: {type(exc).__name__}: {exc}; {_RESUME}") from None
+            yield row
+    finally:
+        if futures:
+            client.cancel(futures)
