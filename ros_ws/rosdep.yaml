@@ -22,3 +22,24 @@ python3-control-pip:
   debian:
     pip:
       packages: [control]
+python3-foxglove-sdk-pip:
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+python3-pyarrow-pip:
+  ubuntu:
+    pip:
+      packages: [pyarrow]
+  debian:
+    pip:
+      packages: [pyarrow]
+python3-distributed-pip:
+  ubuntu:
+    pip:
+      packages: [distributed]
+  debian:
+    pip:
+      packages: [distributed]

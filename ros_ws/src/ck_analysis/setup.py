@@ -10,7 +10,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/ck_analysis']),
         ('share/ck_analysis', ['package.xml']),
     ],
-    install_requires=['control', 'matplotlib', 'mcap', 'mcap-ros2-support', 'numpy', 'scipy', 'setuptools', 'tqdm', 'zstandard'],
+    install_requires=['control', 'distributed', 'markdown', 'matplotlib', 'mcap', 'mcap-ros2-support', 'numpy', 'pyarrow', 'PyYAML', 'scipy', 'setuptools', 'tqdm', 'zstandard'],
     extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='ckdrive maintainers',

@@ -11,7 +11,7 @@ setup(
         ('share/ck_drive', ['package.xml']),
         ('share/ck_drive/launch', ['launch/ckdrive.launch.xml']),
     ],
-    install_requires=['PyYAML', 'mcap', 'numpy', 'setuptools', 'tqdm', 'zstandard'],
+    install_requires=['foxglove-sdk', 'mcap', 'numpy', 'PyYAML', 'setuptools', 'tqdm', 'zstandard'],
     extras_require={'test': ['pytest']},
     zip_safe=True,
     maintainer='ckdrive maintainers',

@@ -25,6 +25,10 @@ ROSDEP_KEYS: dict[str, str] = {
     "mcap": "python3-mcap-pip",
     "mcap_ros2": "python3-mcap-ros2-support-pip",
     "control": "python3-control-pip",
+    "markdown": "python3-markdown",
+    "foxglove": "python3-foxglove-sdk-pip",
+    "pyarrow": "python3-pyarrow-pip",
+    "distributed": "python3-distributed-pip",
 }
 """rosdep key of each third-party Python module the code imports. The ``-pip`` keys are not in
 rosdistro; ``ros_ws/rosdep.yaml`` defines them (PyPI packages)."""
@@ -32,7 +36,8 @@ rosdistro; ``ros_ws/rosdep.yaml`` defines them (PyPI packages)."""
 PYPI_NAMES: dict[str, str] = {
     "yaml": "PyYAML", "numpy": "numpy", "scipy": "scipy", "matplotlib": "matplotlib", "numba": "numba",
     "tqdm": "tqdm", "zstandard": "zstandard", "setuptools": "setuptools", "mcap": "mcap",
-    "mcap_ros2": "mcap-ros2-support", "control": "control",
+    "mcap_ros2": "mcap-ros2-support", "control": "control", "markdown": "markdown", "foxglove": "foxglove-sdk",
+    "pyarrow": "pyarrow", "distributed": "distributed",
 }
 """PyPI distribution of each third-party module; ROS packages (rclpy, message packages,
 ament_index_python) come from the ROS install and are not PyPI requirements of a package."""
