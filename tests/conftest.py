@@ -22,3 +22,10 @@ def own_ros_domain():
         else:
             os.environ[k] = v
     lease.release()
+
+
+@pytest.fixture
+def no_user_domain(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No ROS_DOMAIN_ID in the environment: a run in this process leases a free domain of its own
+    (the session's domain is held by this process, and a run honours ROS_DOMAIN_ID)."""
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)

@@ -44,12 +44,22 @@ def alive(pid: int) -> bool:
     return fields is not None and fields[1][0] != "Z"
 
 
+def run_env() -> dict[str, str]:
+    """This process's environment without a ROS domain or discovery range: a run started with it
+    leases a free domain, as it does for a user who set none."""
+    return {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+
+
 def start_run(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
-              extra: tuple[str, ...] = (), executor: str = "processes") -> subprocess.Popen[str]:
-    """``ckdrive run SCENARIO --executor EXECUTOR --bag BAG EXTRA...`` as a child of this process."""
+              extra: tuple[str, ...] = (), executor: str = "processes", job_control: bool = False,
+              ) -> subprocess.Popen[str]:
+    """``ckdrive run SCENARIO --executor EXECUTOR --bag BAG EXTRA...`` as a child of this process
+    (environment ``env``, default :func:`run_env`). ``job_control``: in a process group of its own
+    with the default signal dispositions, as a shell with job control starts a job."""
     return subprocess.Popen(
         [CKDRIVE, "run", scenario, "--executor", executor, "--bag", str(bag), "--no-progress", *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=None if env is None else dict(env),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env() if env is None else dict(env),
+        process_group=0 if job_control else None,
     )
 
 
@@ -70,9 +80,10 @@ def stop_run(launcher: subprocess.Popen[str]) -> None:
 
 @contextmanager
 def launched(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
-             extra: tuple[str, ...] = (), executor: str = "processes") -> Iterator[subprocess.Popen[str]]:
+             extra: tuple[str, ...] = (), executor: str = "processes", job_control: bool = False,
+             ) -> Iterator[subprocess.Popen[str]]:
     """:func:`start_run`, stopped with :func:`stop_run` when the block exits."""
-    launcher = start_run(bag, scenario, env, extra, executor)
+    launcher = start_run(bag, scenario, env, extra, executor, job_control)
     try:
         yield launcher
     finally:

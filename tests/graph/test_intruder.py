@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -26,11 +25,6 @@ def environ_of(pid: int) -> dict[str, str]:
     return dict(entry.decode().split("=", 1) for entry in entries if b"=" in entry)
 
 
-def launcher_env() -> dict[str, str]:
-    """This process's environment without any ROS domain or discovery range: the run picks its own."""
-    return {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-
-
 def intrude(domain_id: int, until: float, stopped: Callable[[], bool]) -> None:
     """Publish JointState on the run's lockstep topic from a node named INTRUDER in ``domain_id``
     until ``stopped()`` or the monotonic time ``until``."""
@@ -51,7 +45,7 @@ def intrude(domain_id: int, until: float, stopped: Callable[[], bool]) -> None:
 
 def test_an_outside_publisher_on_a_lockstep_topic_stops_the_run_and_is_named(tmp_path: Path) -> None:
     bag = tmp_path / "run.mcap"
-    with launched(bag, env=launcher_env()) as launcher:
+    with launched(bag) as launcher:
         kids = wait_for_nodes(launcher, bag)
         envs = [environ_of(pid) for pid in kids]
         assert {env["ROS_AUTOMATIC_DISCOVERY_RANGE"] for env in envs} == {"LOCALHOST"}, "host-only discovery"

@@ -230,6 +230,11 @@ def _coerce(name: str, value: Any, spec: Spec) -> Value:
             ) from None
     if kind is str and isinstance(value, str):
         return value
+    if kind in (int, float) and isinstance(value, str):
+        raise ParameterError(
+            f"parameter {name!r} = {value!r} is text, not a number (YAML numbers are written 1.5, 2e3, .inf, "
+            f".nan); allowed: {spec.allowed()}"
+        )
     raise ParameterError(
         f"parameter {name!r} = {value!r} has type {type(value).__name__}; allowed: {spec.allowed()}"
     )

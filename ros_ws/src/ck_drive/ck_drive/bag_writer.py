@@ -367,7 +367,11 @@ class BagWriter:
         if self.path.exists():
             raise BagError(f"cannot write bag {str(self.path)!r}: it already exists")
         try:
-            self._file: BinaryIO | None = open(self.part_path, "wb")  # noqa: SIM115 - closed by close()
+            # Exclusive: a second run on the same path fails here instead of writing into this one.
+            self._file: BinaryIO | None = open(self.part_path, "xb")  # noqa: SIM115 - closed by close()
+        except FileExistsError:
+            raise BagError(f"cannot write bag {str(self.path)!r}: {str(self.part_path)!r} exists (another run "
+                           "writes this bag, or one was killed)") from None
         except OSError as exc:
             raise BagError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from None
         self._io_errors = _IoErrors(self.part_path)
@@ -468,6 +472,11 @@ class BagWriter:
         if len(chunk.records) > self._chunk_size_bytes:
             with self._io_errors:
                 self._finish_chunk()
+
+    def complete_steps(self) -> int:
+        """Messages of the topic with the fewest, written or buffered (one per step and topic:
+        the number of complete steps); 0 without topics or once closed."""
+        return min((channel.sequence for channel in self._channels.values()), default=0)
 
     @property
     def chunk_room_bytes(self) -> int:
@@ -584,5 +593,12 @@ class BagWriter:
             file.close()
             self._file = None
             self._channels.clear()
-            os.replace(self.part_path, self.path)
+        try:
+            os.link(self.part_path, self.path)  # never over a bag that appeared meanwhile
+        except FileExistsError:
+            raise BagError(f"bag {str(self.path)!r} appeared while this run wrote it; this run's bag is "
+                           f"{str(self.part_path)!r}") from None
+        except OSError as exc:
+            raise _write_error(self.part_path, exc) from None
+        os.unlink(self.part_path)
         return self.path

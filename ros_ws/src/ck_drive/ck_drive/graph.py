@@ -31,6 +31,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import LockstepNode, NodeFailure
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
+from ck_drive.interrupts import RunInterrupted
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import RunSpec
@@ -54,33 +55,11 @@ EXECUTABLES: dict[str, tuple[str, str]] = {
 }
 
 
-class RunInterrupted(CkDriveError):
-    """The launcher received SIGINT or SIGTERM."""
-
-
-@contextmanager
-def interrupts_raise() -> Iterator[None]:
-    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the run is going.
-
-    The first signal raises; later ones are ignored until the block exits, so stopping the
-    node processes is not itself interrupted.
-    """
-    def handler(signum: int, _frame: Any) -> None:
-        for s in old:
-            signal.signal(s, signal.SIG_IGN)
-        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
-
-
 @contextmanager
 def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
-    """An rclpy context in the run's domain with the run's parameter file for every node."""
+    """An rclpy context in the run's domain with the run's parameter file for every node; the
+    process environment is as before once it is shut down."""
+    saved = {name: os.environ.get(name) for name in lease.env()}
     os.environ.update(lease.env())
     transport.use_graph_profiles()
     context = Context()
@@ -90,6 +69,12 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+        context.destroy()  # the DDS participant goes now, not at interpreter exit
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def quiet_topics(recorder: RecorderNode) -> str:
@@ -106,7 +91,8 @@ class GraphRun:
         self.spec = spec
         self.writer = writer
         self.progress = progress
-        self.lease = DomainLease()
+        self._own_lease = spec.lease is None
+        self.lease = DomainLease.for_environment() if spec.lease is None else spec.lease
         self.tmp = tempfile.TemporaryDirectory(prefix="ckdrive-run-")
         self.params_path = Path(self.tmp.name) / "params.yaml"
         self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")
@@ -114,8 +100,9 @@ class GraphRun:
         self.stop = threading.Event()
 
     def close(self) -> None:
-        """Free the domain and the temporary files."""
-        self.lease.release()
+        """Free the domain (unless the caller holds it) and the temporary files."""
+        if self._own_lease:
+            self.lease.release()
         self.tmp.cleanup()
 
     def spin(self, executor: EventsExecutor, recorder: RecorderNode, nodes: list[LockstepNode],
@@ -181,7 +168,6 @@ def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
     return [cls(**node_kwargs) for cls in (PlantNode, InjectorNode, DobNode, MasterNode, SlaveNode)]
 
 
-@interrupts_raise()
 def run_composed(
     spec: RunSpec, writer: BagWriter, progress: Progress,
     make_nodes: Callable[..., list[LockstepNode]] = model_nodes,
@@ -302,7 +288,6 @@ def last_error_line(log_path: Path) -> str:
     return reported_error(log_path) or next((line for line in reversed(_log_lines(log_path)) if line), "")
 
 
-@interrupts_raise()
 def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """One OS process per model node (installed executables), recorder here; returns steps completed."""
     run = GraphRun(spec, writer, progress)

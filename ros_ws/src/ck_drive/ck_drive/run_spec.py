@@ -17,8 +17,9 @@ from typing import Any
 
 from ck_contract import params as params_mod
 from ck_contract.errors import BagError, ParameterError, ScenarioError
-from ck_contract.scenarios import Scenario, load_scenario
+from ck_contract.scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
 from ck_contract.timebase import n_steps
+from ck_drive.domains import DomainLease
 from ck_drive.version import __version__
 from ck_master_ctrl_pkg.trajectory import MoveTrajectory, make_trajectory
 from ck_plant_pkg.injector import make_profile
@@ -37,6 +38,8 @@ class RunSpec:
     bag_path: Path
     n_steps: int
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
+    lease: DomainLease | None = None
+    """The ROS domain held while the run executes (set by :func:`ck_drive.runner.execute`)."""
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
@@ -99,52 +102,116 @@ def default_bag_path(scenario: str, drive: str, executor: str, root: Path | None
 
 
 def check_bag_path(path: Path) -> None:
-    """Refuse a bag path whose folder is missing or not writable, or that already exists."""
+    """Refuse a bag path whose folder is missing or not writable, that already exists (or its
+    ``.part``: another run is writing it), or that the file system cannot hold."""
+    try:
+        _check_bag_path(path)
+    except OSError as exc:  # a name too long, say
+        raise BagError(f"bag path {_shortened(str(path))!r}: {exc.strerror or exc}; allowed: a path the file "
+                       "system can hold") from None
+
+
+def _shortened(text: str, keep: int = 60) -> str:
+    """``text``, its middle elided when it is longer than ``2 * keep`` characters."""
+    return text if len(text) <= 2 * keep else f"{text[:keep]}...{text[-keep:]}"
+
+
+def _check_bag_path(path: Path) -> None:
     folder = path.parent if str(path.parent) else Path(".")
     if path.suffix != ".mcap":
-        raise BagError(f"bag path {str(path)!r} must end in .mcap")
+        raise BagError(f"bag path {_shortened(str(path))!r} must end in .mcap")
     if path.exists():
         raise BagError(f"bag path {str(path)!r} already exists; allowed: a new file")
+    part = path.with_name(path.name + ".part")
+    if part.exists():
+        raise BagError(f"bag path {str(path)!r}: {str(part)!r} exists (another run writes this bag, or one "
+                       "was killed); allowed: a new path")
     if not folder.is_dir():
         raise BagError(f"bag folder {str(folder)!r} does not exist; allowed: a path in an existing folder")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise BagError(f"bag folder {str(folder)!r} is not writable; allowed: a folder this user may write to")
 
 
+MAX_STEPS = 1_000_000
+"""Most steps a run takes unless the caller allows more: 1000 s at 1 kHz, about 20 s in
+``direct`` and a quarter of an hour in ``processes`` at the real-time factors of docs/benchmarks.md."""
+
+RUN_CHOICES = {"control.drive": "--drive", "run.scenario": "the scenario argument",
+               "run.scenario_file": "--scenario-file"}
+"""Parameters the run chooses from its own arguments, and the argument that sets each."""
+
+
+def _run_choice(name: str, argument: str | None, sources: Mapping[str, Mapping[str, Any]], default: str) -> str:
+    """The value of run choice ``name``: from its argument, a parameter file or ``--set``.
+
+    ``sources`` maps a source's description to the parameters it gives. Two sources that give
+    different values are a conflict: ParameterError naming both.
+    """
+    given: list[tuple[str, Any]] = [] if argument is None else [(f"{RUN_CHOICES[name]} {argument!r}", argument)]
+    given += [(f"{source} {name}={values[name]!r}", values[name]) for source, values in sources.items()
+              if name in values]
+    for _source, value in given:
+        params_mod.check_value(name, value)
+    if name == "run.scenario_file":
+        given = [(source, str(Path(value).resolve()) if value else "") for source, value in given]
+    for source, value in given[1:]:
+        if value != given[0][1]:
+            raise ParameterError(f"{name}: {given[0][0]} contradicts {source}; allowed: one value, given once")
+    return str(given[0][1]) if given else default
+
+
+def check_step_count(n: int, duration_s: float, period_s: float, max_steps: int) -> None:
+    """Refuse a run of more than ``max_steps`` steps, saying how many it would take."""
+    if n > max_steps:
+        raise ParameterError(
+            f"the run takes {n} steps ({duration_s:g} s at control.period_s = {period_s:g} s), more than the "
+            f"limit of {max_steps}; allowed: fewer steps, or --max-steps {n} to run it anyway"
+        )
+
+
 def prepare(
-    scenario_name: str,
+    scenario_name: str | None = None,
     *,
-    drive: str = "dual",
+    drive: str | None = None,
     executor: str = "direct",
     params_file: str | None = None,
     overrides: Mapping[str, Any] | None = None,
-    scenario_file: str = "",
+    scenario_file: str | None = None,
     bag_path: str | Path | None = None,
     bag_root: Path | None = None,
+    max_steps: int = MAX_STEPS,
 ) -> RunSpec:
-    """Resolve and validate a run. Raises a CkDriveError subclass naming the bad input."""
+    """Resolve and validate a run. Raises a CkDriveError subclass naming the bad input.
+
+    The drive, the scenario and the scenario file are given as arguments (None: not given) or as
+    parameters (``control.drive``, ``run.scenario``, ``run.scenario_file``) in ``params_file`` or
+    ``overrides``; one given twice with different values is refused.
+    """
     if executor not in EXECUTORS:
         raise ParameterError(f"executor {executor!r}; allowed: {', '.join(EXECUTORS)}")
-    if drive not in DRIVES:
+    if drive is not None and drive not in DRIVES:
         raise ParameterError(f"drive {drive!r}; allowed: {', '.join(DRIVES)}")
+    from_file = dict(params_mod.read_params_file(params_file)) if params_file is not None else {}
+    sources = {f"--params {params_file}:": from_file, "--set": dict(overrides or {})}
+    drive = _run_choice("control.drive", drive, sources, DRIVES[0])
+    scenario_file = _run_choice("run.scenario_file", scenario_file or None, sources, "")
+    # A scenario file names its scenario itself: the name argument then only labels the run.
+    scenario_name = _run_choice("run.scenario", None if scenario_file else scenario_name, sources, DEFAULT_SCENARIO)
     scenario = load_scenario(scenario_name, scenario_file)
     merged: dict[str, Any] = dict(params_mod.read_params_file(params_mod.default_params_path()))
     merged.update(scenario.get("overrides", {}))
-    if params_file is not None:
-        merged.update(params_mod.read_params_file(params_file))
+    merged.update(from_file)
     merged.update(overrides or {})
-    merged.update({
-        "control.drive": drive,
-        "run.scenario": scenario_name if not scenario_file else merged.get("run.scenario", "reversal_disturbance"),
-        "run.scenario_file": str(Path(scenario_file).resolve()) if scenario_file else "",
-    })
+    merged.update({"control.drive": drive, "run.scenario": scenario_name, "run.scenario_file": scenario_file})
     p = params_mod.validate(merged)
     make_trajectory(scenario["trajectory"])
     make_profile(scenario["force"])
     resolve_measurements(scenario)
+    duration_s, period_s = float(scenario["duration_s"]), float(p["control.period_s"])
+    check_step_count(n_steps(duration_s, period_s), duration_s, period_s, max_steps)
     path = Path(bag_path) if bag_path is not None else default_bag_path(scenario["name"], drive, executor, bag_root)
     check_bag_path(path)
-    spec = RunSpec(p, scenario, executor, path, n_steps(float(scenario["duration_s"]), float(p["control.period_s"])))
+    spec = RunSpec(p, scenario, executor, path, n_steps(duration_s, period_s))
     spec.metadata = {
         "ckdrive": {
             "version": __version__,

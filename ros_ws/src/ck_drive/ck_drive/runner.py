@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import BagWriter
+from ck_drive.domains import DomainLease
+from ck_drive.interrupts import interrupts_raise
 from ck_drive.progress import Progress
 from ck_drive.run_spec import RunSpec
 
@@ -48,28 +51,51 @@ def _executor(name: str):
     return graph.run_composed if name == "composed" else graph.run_processes
 
 
-def execute(spec: RunSpec, show_progress: bool = True) -> RunOutcome:
+def _quiet(_line: str) -> None:
+    """Announce nothing."""
+
+
+def execute(spec: RunSpec, show_progress: bool = True, announce: Callable[[str], None] = _quiet) -> RunOutcome:
     """Run ``spec``; the bag is closed (summary, footer, ``run_status`` metadata) in every case.
 
-    A failure (node fault, timeout, divergence, trip, interrupt) ends the run; the bag keeps every
-    step recorded before it and says why it is incomplete, and :class:`RunFailed` is raised
-    after the bag is closed, so the caller reports it and exits non-zero.
+    A ROS executor first takes the run's domain (:meth:`DomainLease.for_environment`), says
+    ``domain N`` through ``announce`` and writes it into the bag's ``ckdrive`` record as
+    ``ros_domain_id``; ``direct`` uses no ROS and records an empty one.
+    A failure (node fault, timeout, divergence, trip, SIGINT, SIGTERM) ends the run; the bag keeps
+    every step recorded before it, says why it is incomplete and how many complete steps it holds,
+    and :class:`RunFailed` is raised after the bag is closed, so the caller reports it and exits
+    non-zero.
     """
+    with interrupts_raise():
+        lease = None if spec.executor == "direct" else DomainLease.for_environment()
+        try:
+            spec.lease = lease
+            spec.metadata.setdefault("ckdrive", {})["ros_domain_id"] = "" if lease is None else str(lease.domain_id)
+            announce(f"domain {lease.domain_id}" + (" (ROS_DOMAIN_ID)" if lease.user_chosen else " (leased)")
+                     if lease is not None else "domain none (executor direct runs no ROS graph)")
+            return _execute(spec, show_progress)
+        finally:
+            spec.lease = None
+            if lease is not None:
+                lease.release()
+
+
+def _execute(spec: RunSpec, show_progress: bool) -> RunOutcome:
     run = _executor(spec.executor)
     period_s = float(spec.params["control.period_s"])
     progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
     writer = BagWriter(spec.bag_path, metadata=spec.metadata)
     start = time.monotonic()
-    steps = 0
     failure: BaseException | None = None
     try:
-        steps = run(spec, writer, progress)
+        run(spec, writer, progress)
     except (CkDriveError, KeyboardInterrupt) as exc:
         failure = exc
     finally:
         progress.close()
         wall_s = time.monotonic() - start
         reason = "" if failure is None else (str(failure) or type(failure).__name__)
+        steps = writer.complete_steps()
         writer.close({
             "complete": "true" if failure is None else "false",
             "reason": reason,

@@ -1,0 +1,42 @@
+"""SIGINT and SIGTERM end a run the way a failure does: the bag is closed and says why."""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+from ck_contract.errors import CkDriveError
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class RunInterrupted(CkDriveError):
+    """The launcher received SIGINT or SIGTERM."""
+
+
+@contextmanager
+def interrupts_raise() -> Iterator[None]:
+    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the block runs.
+
+    The first signal raises; later ones are ignored until the block exits, so closing the bag
+    and stopping node processes is not itself interrupted. Outside the main thread (where Python
+    cannot install handlers) the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, _frame: Any) -> None:
+        for s in old:
+            signal.signal(s, signal.SIG_IGN)
+        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
+
+    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
