@@ -5,11 +5,16 @@ from __future__ import annotations
 import json
 import os
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from ck_analysis.cli import main
+from ck_drive.domains import DomainLease
+
+CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
 
 GOOD_YAML = "/**:\n  ros__parameters:\n    carriage:\n      mass_kg: 12000.0\n"
 
@@ -57,7 +62,30 @@ CASES = [
     ("bag path not .mcap", lambda d: ["--bag", str(d / "x.bag")], ".mcap"),
     ("scenario file not JSON", lambda d: ["--scenario-file", _yaml(d, "{not json", "s.json")], "JSON"),
     ("force table with gaps", lambda d: ["--scenario-file", _gappy_table_scenario(d)], "forces.csv"),
+    ("bag path of 4 kB", lambda d: ["--bag", str(d / ("x" * 4096 + ".mcap"))], "File name too long"),
+    ("bag name beyond the file system's", lambda d: ["--bag", str(d / ("y" * 300 + ".mcap"))], "File name too long"),
+    ("bag another run is writing", lambda d: ["--bag", _busy_bag(d)], ".part' exists"),
+    ("--set drive against --drive", lambda d: ["--drive", "dual", "--set", "control.drive=single"], "contradicts"),
+    ("parameter file drive against --drive",
+     lambda d: ["--drive", "dual", "--params", _params(d, "control", "drive", "single")], "contradicts"),
+    ("--set scenario against the argument", lambda d: ["step", "--set", "run.scenario=sine"], "contradicts"),
+    ("--set unknown scenario", lambda d: ["--set", "run.scenario=nosuch"], "nosuch"),
+    ("--set missing scenario file", lambda d: ["--set", "run.scenario_file=/nonexistent.json"], "nonexistent.json"),
+    ("--set scenario file against --scenario-file",
+     lambda d: ["--scenario-file", _gappy_table_scenario(d), "--set", f"run.scenario_file={d / 'other.json'}"],
+     "contradicts"),
+    ("nan as text", lambda d: ["--set", "carriage.mass_kg=nan"], "is text, not a number"),
+    ("--json into a missing folder", lambda d: ["--json", str(d / "missing" / "s.json")], "does not exist"),
+    ("--json at a folder", lambda d: ["--json", str(d)], "is a folder"),
+    ("more steps than the limit", lambda d: ["iso230_2", "--set", "control.period_s=1e-5"], "--max-steps"),
+    ("more steps than --max-steps", lambda d: ["step", "--max-steps", "100"], "limit of 100"),
 ]
+
+
+def _busy_bag(d: Path) -> str:
+    """A bag path whose ``.part`` exists, as while another run writes it."""
+    (d / "busy.mcap.part").write_bytes(b"")
+    return str(d / "busy.mcap")
 
 
 def _gappy_table_scenario(d: Path) -> str:
@@ -87,11 +115,77 @@ def test_bad_input_is_refused_before_anything_runs(
         (tmp_path / "ro_file").write_text("", encoding="utf-8")
         extra = ["--bag", str(tmp_path / "ro_file" / "x.mcap")]
         expect = "does not exist"
+    before = set(tmp_path.rglob("*"))
     code = main(["run", *scenario, "--no-progress", *extra])
     err = capsys.readouterr().err
     assert code != 0
     assert err.startswith("error: "), err
+    assert err.count("\n") == 1, err
     assert expect in err, err
     assert "Traceback" not in err
     assert list(bags.iterdir()) == [], "a refused run must not leave a bag"
-    assert not list(tmp_path.rglob("*.mcap*"))
+    assert set(tmp_path.rglob("*")) == before, "a refused run must not leave a file"
+
+
+@pytest.mark.parametrize(("case", "domain", "expect"), [
+    ("not a number", "five", "ROS_DOMAIN_ID='five'"),
+    ("beyond ROS 2's range", "300", "ROS_DOMAIN_ID='300'"),
+    ("held by another run", "held", "held by another ckdrive run"),
+])
+def test_a_bad_or_busy_ros_domain_is_refused_before_any_node_starts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, case: str, domain: str,
+    expect: str,
+) -> None:
+    lease = DomainLease() if domain == "held" else None
+    try:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain_id) if lease else domain)
+        code = main(["run", "step", "--executor", "composed", "--no-progress", "--bag", str(tmp_path / "x.mcap")])
+    finally:
+        if lease is not None:
+            lease.release()
+    err = capsys.readouterr().err
+    assert code != 0
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert expect in err, err
+    assert list(tmp_path.iterdir()) == [], "a refused run must not leave a file"
+
+
+@pytest.fixture(scope="module")
+def small_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The bag of a 0.5 s direct run."""
+    bag = tmp_path_factory.mktemp("bag") / "step.mcap"
+    assert main(["run", "step", "--no-progress", "--bag", str(bag)]) == 0
+    return bag
+
+
+@pytest.mark.parametrize(("case", "argv", "expect"), [
+    ("--json into a missing folder", lambda d: ["--json", str(d / "missing" / "a.json")], "does not exist"),
+    ("--plots at a file", lambda d: ["--json", str(d / "a.json"), "--plots", _file(d)], "is a file"),
+    ("--plots under a file", lambda d: ["--plots", str(Path(_file(d)) / "plots")], "lies under the file"),
+], ids=lambda c: c if isinstance(c, str) else "")
+def test_analyze_refuses_unusable_outputs_before_writing_any(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], small_bag: Path, case: str, argv, expect: str
+) -> None:
+    extra = argv(tmp_path)
+    before = set(tmp_path.rglob("*"))
+    code = main(["analyze", str(small_bag), *extra])
+    err = capsys.readouterr().err
+    assert code != 0
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    assert expect in err, err
+    assert set(tmp_path.rglob("*")) == before, "nothing is written when an output is refused"
+
+
+def _file(d: Path) -> str:
+    path = d / "plots.txt"
+    path.write_text("", encoding="utf-8")
+    return str(path)
+
+
+def test_a_closed_pipe_ends_the_listing_quietly(tmp_path: Path) -> None:
+    # The reader exits at once, so the listing meets a closed pipe (as with `| head -1` on a long one).
+    done = subprocess.run(["bash", "-o", "pipefail", "-c", f"{CKDRIVE} scenarios | true"], capture_output=True,
+                          text=True, timeout=60, cwd=tmp_path)
+    assert done.stderr == "", done.stderr
+    assert done.returncode == 141, "128 + SIGPIPE, as a shell reports a writer whose reader went away"
+    assert list(tmp_path.iterdir()) == []
