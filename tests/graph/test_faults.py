@@ -21,6 +21,7 @@ def check_incomplete_bag(bag: Path, reason_has: str) -> None:
     assert not data.truncated
     counts = [len(s.stamp_ns) for s in data.topics.values()]
     assert min(counts) > 100, "the completed steps before the fault are in the bag"
+    assert status["steps"] == str(min(counts)), "run_status counts the complete steps the bag holds"
 
 
 @pytest.mark.parametrize("victim", ["master_node", "plant_node"])
@@ -44,16 +45,30 @@ def test_kill_9_of_a_node_stops_the_run_and_names_it(tmp_path: Path, victim: str
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_to_the_launcher_stops_every_process(tmp_path: Path, sig: signal.Signals) -> None:
+    # As a terminal's Ctrl-C reaches a job of a shell with job control: own process group,
+    # default dispositions.
     bag = tmp_path / "run.mcap"
-    with launched(bag) as launcher:
+    with launched(bag, job_control=True) as launcher:
         kids = wait_for_nodes(launcher, bag)
         launcher.send_signal(sig)
         _out, err = launcher.communicate(timeout=15.0)
-        assert launcher.returncode != 0
+        assert launcher.returncode == 1, err
+        assert err.startswith("error: run failed: ") and err.count("\n") == 1, err
         assert sig.name in err, err
-        assert "Traceback" not in err
         check_incomplete_bag(bag, sig.name)
         deadline = time.monotonic() + 5.0
         while any(alive(p) for p in kids) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not any(alive(p) for p in kids), "no process of the run is left"
+
+
+def test_sigterm_stops_a_direct_run_with_a_closed_bag(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    with launched(bag, scenario="iso230_2", executor="direct", job_control=True) as launcher:
+        wait_for_nodes(launcher, bag, n=0)
+        launcher.send_signal(signal.SIGTERM)
+        _out, err = launcher.communicate(timeout=15.0)
+    assert launcher.returncode == 1, err
+    assert err.startswith("error: run failed: interrupted by SIGTERM") and err.count("\n") == 1, err
+    check_incomplete_bag(bag, "SIGTERM")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"], "no .part is left"
