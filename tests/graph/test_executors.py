@@ -15,11 +15,13 @@ from ck_drive.runner import execute
 def bags(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("executors")
     paths = {}
-    for executor in ("direct", "composed", "processes"):
-        spec = prepare("step", executor=executor, bag_path=folder / f"{executor}.mcap")
-        outcome = execute(spec, show_progress=False)
-        assert outcome.complete, outcome.reason
-        paths[executor] = outcome.bag_path
+    with pytest.MonkeyPatch.context() as env:
+        env.delenv("ROS_DOMAIN_ID", raising=False)  # each run leases a domain of its own
+        for executor in ("direct", "composed", "processes"):
+            spec = prepare("step", executor=executor, bag_path=folder / f"{executor}.mcap")
+            outcome = execute(spec, show_progress=False)
+            assert outcome.complete, outcome.reason
+            paths[executor] = outcome.bag_path
     return paths
 
 

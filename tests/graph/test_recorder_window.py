@@ -45,6 +45,7 @@ class SlowRecorder(RecorderNode):
         return slow
 
 
+@pytest.mark.usefixtures("no_user_domain")
 def test_a_slow_recorder_slows_the_run_and_loses_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     unbounded_lag_steps = N_STEPS * (1.0 - LOCKSTEP_S_PER_STEP / RECORD_S_PER_STEP)
     assert unbounded_lag_steps > t.QOS.depth > RECORDER_WINDOW_STEPS, \
