@@ -121,3 +121,9 @@ def messages_by_topic(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     for msgs in out.values():
         msgs.sort(key=lambda m: m[0])
     return out
+
+
+def environ_of(pid: int) -> dict[str, str]:
+    """The environment process ``pid`` was started with."""
+    entries = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(entry.decode().split("=", 1) for entry in entries if b"=" in entry)

@@ -114,7 +114,7 @@ def test_only_the_recorder_may_report_progress_to_the_plant(context: Context) ->
     try:
         intruder.create_publisher(Clock, PROGRESS_TOPIC, LOCKSTEP_QOS)
         deadline = time.monotonic() + 10.0
-        named = "foreign publisher '/ck/intruder' on lockstep topic '/ck/recorder/progress'"
+        named = r"foreign publisher '/ck/intruder' \(endpoint [0-9a-f]{32}\) on lockstep topic '/ck/recorder/progress'"
         with pytest.raises(NodeFailure, match=named):
             while time.monotonic() < deadline:
                 plant.check_intruders()

@@ -26,6 +26,7 @@ from ck_contract.gate import StepGate
 from ck_contract.records import JointFields
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
+from ck_contract.writers import WriterGuard
 
 READY_TOPIC = "lockstep/ready"
 PROGRESS_TOPIC = "recorder/progress"
@@ -36,7 +37,6 @@ RECORDER_WINDOW_STEPS = t.QOS.depth // 2
 """How many steps the plant may run ahead of the recorder: half the writers' KEEP_LAST depth, so
 no sample leaves a writer's history before the recorder has taken it."""
 HOUSEKEEPING_S = 0.05
-UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
 
 
 class NodeFailure(CkDriveError):
@@ -100,6 +100,7 @@ class LockstepNode(Node):
         self._announced = False
         self._waiting_since = time.monotonic()
         self._last_housekeeping = 0.0
+        self._writer_guard: WriterGuard | None = None
 
     # -- start barrier -------------------------------------------------------------------
     def matched(self) -> bool:
@@ -212,20 +213,16 @@ class LockstepNode(Node):
         return [(sub, wiring.publisher_of(name)) for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)]
 
     def check_intruders(self) -> None:
-        """Raise :class:`NodeFailure` when a node other than the contract's publisher writes
-        to one of this node's lockstep inputs (its messages would corrupt the run)."""
-        for sub, expected in self.guarded_subscriptions():
-            for info in self.get_publishers_info_by_topic(sub.topic_name):
-                if info.node_name == UNKNOWN_NODE_NAME:
-                    continue  # discovery has not yet told whose endpoint this is
-                if info.node_name != expected or info.node_namespace != self.get_namespace():
-                    who = f"{info.node_namespace.rstrip('/')}/{info.node_name}"
-                    self.failure = NodeFailure(
-                        self.role,
-                        f"foreign publisher {who!r} on lockstep topic {sub.topic_name!r} "
-                        f"(only {expected!r} may publish there); the run stops instead of integrating its messages",
-                    )
-                    raise self.failure
+        """Raise :class:`NodeFailure` when a publisher other than the run's writer (by endpoint
+        GID, see :class:`ck_contract.writers.WriterGuard`) is on one of this node's lockstep inputs
+        (its messages would corrupt the run)."""
+        if self._writer_guard is None:
+            guarded = [(sub.topic_name, expected) for sub, expected in self.guarded_subscriptions()]
+            self._writer_guard = WriterGuard(self, guarded, self.get_namespace())
+        foreign = self._writer_guard.foreign()
+        if foreign:
+            self.failure = NodeFailure(self.role, f"{foreign}; the run stops instead of integrating its messages")
+            raise self.failure
 
     # -- publishing ----------------------------------------------------------------------
     def stamp_ns(self, k: int) -> int:

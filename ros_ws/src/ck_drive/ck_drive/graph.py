@@ -132,6 +132,7 @@ class GraphRun:
             if self.stop.is_set():
                 raise RunInterrupted("the launcher was interrupted")
             recorder.announce_when_matched()
+            recorder.check()
             for node in nodes:
                 node.housekeeping()
             check()

@@ -4,6 +4,12 @@ It subscribes with ``raw=True`` (the CDR bytes rclpy received, not re-serialised
 log time from the message stamp (sim time) and counts messages per topic: the run is complete
 when every topic holds one message per step. The spin loop asks :attr:`RecorderNode.done` after
 every event, so completion is kept as a count of the topics still short of the last step.
+
+Only the run's writers are recorded: a topic's next message must carry the stamp of the topic's
+next step (each writer publishes one message per step, in order, reliably), so a message from
+anyone else (another stamp, a step twice) is not written and stops the run; :meth:`RecorderNode.check`
+also stops it as soon as a foreign publisher endpoint appears on any topic
+(:class:`ck_contract.writers.WriterGuard`).
 """
 
 from __future__ import annotations
@@ -15,9 +21,16 @@ from std_msgs.msg import String
 
 from ck_contract import cdr, messages
 from ck_contract import topics as t
-from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
+from ck_contract.lockstep_node import (
+    PROGRESS_EVERY_STEPS,
+    PROGRESS_TOPIC,
+    READY_TOPIC,
+    NodeFailure,
+    declare_contract_parameters,
+)
 from ck_contract.scenarios import load_scenario
-from ck_contract.timebase import n_steps, stamp_ns
+from ck_contract.timebase import n_steps, period_ns, stamp_ns
+from ck_contract.writers import WriterGuard
 from ck_drive.bag_writer import BagWriter
 
 
@@ -49,6 +62,11 @@ class RecorderNode(Node):
             messages.TOPIC_CLASSES[t.CLOCK], PROGRESS_TOPIC, messages.LOCKSTEP_QOS)
         self._reported_steps = 0
         self._announced = False
+        self.failure: NodeFailure | None = None
+        self.refused = 0
+        """Messages not recorded: not from the topic's writer."""
+        self._writers = WriterGuard(self, [(self.resolve_topic_name(s.name), s.publisher) for s in t.TOPICS],
+                                    self.get_namespace())
 
     def _on_message(self, topic: str) -> Any:
         """Callback recording the payloads of ``topic`` (its resolved name). Every
@@ -57,9 +75,14 @@ class RecorderNode(Node):
         write = self.writer.write
         counts = self.counts
         stamp_ns_of = cdr.stamp_ns_of
+        period = period_ns(self.period_s)
 
         def callback(data: bytes) -> None:
-            write(topic, stamp_ns_of(data), data)
+            stamp = stamp_ns_of(data)
+            if stamp != counts[topic] * period:
+                self._refuse(topic, stamp)
+                return
+            write(topic, stamp, data)
             count = counts[topic] = counts[topic] + 1
             if count == self.n_steps:
                 self._incomplete -= 1
@@ -67,6 +90,27 @@ class RecorderNode(Node):
                 self.report_progress()
 
         return callback
+
+    def _refuse(self, topic: str, stamp: int) -> None:
+        """Leave out a message that is not the next of ``topic``'s writer, and fail the run."""
+        self.refused += 1
+        if self.failure is None:
+            k = self.counts[topic]
+            self.failure = NodeFailure(
+                t.RECORDER_NODE,
+                f"a message on {topic!r} stamped {stamp} ns where step {k} ({stamp_ns(k, self.period_s)} ns) was "
+                "due is not its writer's (one message per step, in order); it is not recorded and the run stops",
+            )
+
+    def check(self) -> None:
+        """Raise :class:`NodeFailure` when a message was refused or a foreign publisher is on a topic."""
+        if self.failure is None:
+            foreign = self._writers.foreign()
+            if foreign:
+                self.failure = NodeFailure(t.RECORDER_NODE, f"{foreign}; the run stops, and the bag holds only "
+                                                            "its writer's messages")
+        if self.failure is not None:
+            raise self.failure
 
     def report_progress(self) -> None:
         """Publish the stamp of the first step not held completely, if it moved on since the last report."""
