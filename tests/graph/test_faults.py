@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import time
@@ -72,3 +73,23 @@ def test_sigterm_stops_a_direct_run_with_a_closed_bag(tmp_path: Path) -> None:
     assert err.startswith("error: run failed: interrupted by SIGTERM") and err.count("\n") == 1, err
     check_incomplete_bag(bag, "SIGTERM")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"], "no .part is left"
+
+
+def test_a_stopped_node_is_named_first_and_found_within_5_s(tmp_path: Path) -> None:
+    bag = tmp_path / "run.mcap"
+    with launched(bag) as launcher:
+        kids = wait_for_nodes(launcher, bag)
+        pid = next(p for p, name in kids.items() if name.startswith("master_node"))
+        os.kill(pid, signal.SIGSTOP)
+        stopped_at = time.monotonic()
+        try:
+            _out, err = launcher.communicate(timeout=30.0)
+        finally:
+            with contextlib.suppress(ProcessLookupError):  # gone once the run has stopped it
+                os.kill(pid, signal.SIGCONT)
+        assert time.monotonic() - stopped_at < 5.0, "the stopped node was found within 5 s"
+    assert launcher.returncode == 1, err
+    assert err.startswith(f"error: run failed: node 'master' failed: process {pid} is stopped"), err
+    assert err.count("\n") == 1, err
+    check_incomplete_bag(bag, "is stopped")
+    assert not any(alive(p) for p in kids), "no process of the run is left"

@@ -84,6 +84,15 @@ def quiet_topics(recorder: RecorderNode) -> str:
     return ", ".join(repr(n) for n in names) + f" after {low} messages"
 
 
+def first_missing_node(recorder: RecorderNode) -> str | None:
+    """The node whose outputs alone have the fewest recorded messages (the first to stop
+    publishing); None when the fewest are shared by several nodes' topics."""
+    low = min(recorder.counts.values())
+    owners = {wiring.publisher_of(spec.name) for spec in t.TOPICS
+              if recorder.counts[recorder.resolve_topic_name(spec.name)] == low}
+    return owners.pop() if len(owners) == 1 else None
+
+
 class GraphRun:
     """State shared by both ROS executors: lease, parameter file, recorder, progress."""
 
@@ -309,6 +318,12 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 )
 
         def check() -> None:
+            # A stopped node is named first: the others only wait for it (and time out).
+            for role, child in children.items():
+                if child.poll() is None and is_stopped(child.pid):
+                    outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
+                    raise NodeFailure(role, f"process {child.pid} is stopped (SIGSTOP, SIGTSTP or a debugger); "
+                                            f"its topics {outputs} went quiet (recorded: {quiet_topics(recorder)})")
             # A node fails when it exits non-zero, or as soon as it reports an error (it may take
             # a while to exit, or hang doing so).
             for role, child in children.items():
@@ -316,6 +331,11 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 if code == 0 or (code is None and not reported_error(logs[role])):
                     continue
                 own = last_error_line(logs[role])
+                culprit = first_missing_node(recorder)
+                if culprit not in (None, role) and children[culprit].poll() is None:
+                    # The reporter waited for a node that stopped publishing: name that node first.
+                    raise NodeFailure(culprit, f"its output went missing first (recorded: {quiet_topics(recorder)}); "
+                                               f"node {role!r} reported: {own}")
                 outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
                 detail = f"; it reported: {own}" if own else ""
                 state = "has not exited yet" if code is None else describe_exit(code)
@@ -352,11 +372,22 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
         run.close()
 
 
+def is_stopped(pid: int) -> bool:
+    """True while process ``pid`` is stopped (state T or t in ``/proc/<pid>/stat``)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii", errors="replace")
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:][:1] in ("T", "t")
+
+
 def stop_children(children: dict[str, subprocess.Popen[bytes]]) -> None:
-    """SIGTERM every child still running, SIGKILL what is left after a grace period; reap all."""
+    """SIGTERM every child still running (and SIGCONT, so a stopped one takes it), SIGKILL what
+    is left after a grace period; reap all."""
     for child in children.values():
         if child.poll() is None:
             child.terminate()
+            child.send_signal(signal.SIGCONT)
     deadline = time.monotonic() + STOP_GRACE_S
     for child in children.values():
         try:
