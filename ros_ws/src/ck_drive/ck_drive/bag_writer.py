@@ -20,12 +20,13 @@ always complete.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import struct
 import sys
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import BinaryIO
 
@@ -323,18 +324,29 @@ def _write_error(part_path: Path, exc: OSError) -> BagError:
     return BagError(f"cannot write bag {str(part_path)!r}: {exc.strerror or exc}")
 
 
-class _IoErrors:
-    """Context that reports an OSError while writing ``part_path`` as BagError."""
+def _write_all(file: BinaryIO, data: bytes) -> None:
+    """Write all of ``data`` to the unbuffered ``file`` (a raw write may take part of it)."""
+    view = memoryview(data)
+    while view:
+        view = view[file.write(view):]
 
-    def __init__(self, part_path: Path) -> None:
+
+class _IoErrors:
+    """Context that reports an OSError while writing ``part_path`` as BagError, after calling
+    ``on_error`` with it."""
+
+    def __init__(self, part_path: Path, on_error: Callable[[BagError], None]) -> None:
         self._part_path = part_path
+        self._on_error = on_error
 
     def __enter__(self) -> None:
         return None
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, _tb: object) -> bool:
         if isinstance(exc, OSError):
-            raise _write_error(self._part_path, exc) from None
+            error = _write_error(self._part_path, exc)
+            self._on_error(error)
+            raise error from None
         return False
 
 
@@ -368,13 +380,16 @@ class BagWriter:
             raise BagError(f"cannot write bag {str(self.path)!r}: it already exists")
         try:
             # Exclusive: a second run on the same path fails here instead of writing into this one.
-            self._file: BinaryIO | None = open(self.part_path, "xb")  # noqa: SIM115 - closed by close()
+            # Unbuffered: what the OS took is exactly what _offset counts (see _drop_unwritten).
+            self._file: BinaryIO | None = open(self.part_path, "xb", buffering=0)  # noqa: SIM115 - closed by close()
         except FileExistsError:
             raise BagError(f"cannot write bag {str(self.path)!r}: {str(self.part_path)!r} exists (another run "
                            "writes this bag, or one was killed)") from None
         except OSError as exc:
             raise BagError(f"cannot write bag {str(self.path)!r}: {exc.strerror or exc}") from None
-        self._io_errors = _IoErrors(self.part_path)
+        self._io_errors = _IoErrors(self.part_path, self._drop_unwritten)
+        self.write_error: BagError | None = None
+        """The first failed write (disk full ...): the bag then takes no more messages."""
         self._chunk_size_bytes = chunk_size_bytes
         self._compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
         self._offset = 0
@@ -399,11 +414,29 @@ class BagWriter:
 
     def _emit(self, data: bytes) -> None:
         """Append ``data`` to the data section and hand it to the operating system at once."""
-        file = self._open_file()
-        file.write(data)
-        file.flush()
+        _write_all(self._open_file(), data)
         self._offset += len(data)
         self._data_crc = zlib.crc32(data, self._data_crc)
+
+    def _drop_unwritten(self, error: BagError) -> None:
+        """After a failed write: cut the file back to the records written whole, forget the chunk
+        being built (its messages are not in the bag), and take no more messages. The space
+        the cut frees lets :meth:`close` still write the run status and the summary."""
+        if self.write_error is None:
+            self.write_error = error
+        file = self._open_file()
+        with contextlib.suppress(OSError):
+            os.ftruncate(file.fileno(), self._offset)
+            file.seek(self._offset)
+        by_id = {channel.id: channel for channel in self._channels.values()}
+        for channel_id, pending in self._chunk.indexes.items():
+            packed_entries = len(self._chunk.packed.get(channel_id, b"")) // (2 * _INDEX_ENTRY.itemsize)
+            by_id[channel_id].sequence -= packed_entries + len(pending) // 2
+        self._chunk = _Chunk()  # schemas and channels are in the summary as well
+
+    def _refuse_after_error(self) -> None:
+        if self.write_error is not None:
+            raise BagError(f"{self.write_error}; the bag takes no more messages")
 
     def _add_metadata(self, name: str, data: dict[str, str]) -> None:
         record = _serialised(Metadata(name=name, metadata=data))
@@ -467,6 +500,7 @@ class BagWriter:
         if channel is None:
             self._open_file()
             raise BagError(f"bag {str(self.path)!r}: topic {topic!r} is not registered (add_topic)")
+        self._refuse_after_error()
         chunk = self._chunk
         chunk.add_message(channel, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns, data)
         if len(chunk.records) > self._chunk_size_bytes:
@@ -508,6 +542,7 @@ class BagWriter:
         numbers its messages on, and a chunk closes after the message that takes it past its size.
         """
         self._open_file()
+        self._refuse_after_error()
         n_channels = len(layout.channels)
         end = len(log_times_ns) * n_channels if n_messages is None else n_messages
         if not 0 <= end <= len(log_times_ns) * n_channels:
@@ -583,12 +618,15 @@ class BagWriter:
         record = _checked_record(RUN_STATUS, status)
         if record.get("complete") not in ("true", "false"):
             raise BagError(f"run status needs complete='true' or 'false', got {record!r}")
+        if self.write_error is None:
+            with contextlib.suppress(BagError), self._io_errors:  # on failure write_error says why
+                self._finish_chunk()
+        if self.write_error is not None:
+            record.update(complete="false", write_error=str(self.write_error))
         with self._io_errors:
-            self._finish_chunk()
             self._add_metadata(RUN_STATUS, record)
             data_end = _serialised(DataEnd(data_section_crc=self._data_crc))
-            file.write(data_end + self._summary(self._offset + len(data_end)) + MAGIC)
-            file.flush()
+            _write_all(file, data_end + self._summary(self._offset + len(data_end)) + MAGIC)
             os.fsync(file.fileno())
             file.close()
             self._file = None

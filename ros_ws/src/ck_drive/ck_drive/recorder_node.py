@@ -21,6 +21,7 @@ from std_msgs.msg import String
 
 from ck_contract import cdr, messages
 from ck_contract import topics as t
+from ck_contract.errors import BagError
 from ck_contract.lockstep_node import (
     PROGRESS_EVERY_STEPS,
     PROGRESS_TOPIC,
@@ -82,7 +83,11 @@ class RecorderNode(Node):
             if stamp != counts[topic] * period:
                 self._refuse(topic, stamp)
                 return
-            write(topic, stamp, data)
+            try:
+                write(topic, stamp, data)
+            except BagError as exc:  # disk full ...: the run stops, the bag keeps what it holds
+                self.failure = self.failure or NodeFailure(t.RECORDER_NODE, str(exc))
+                return
             count = counts[topic] = counts[topic] + 1
             if count == self.n_steps:
                 self._incomplete -= 1
