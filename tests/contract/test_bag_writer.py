@@ -405,3 +405,27 @@ def test_step_layout_misuse_raises_bag_error(tmp_path):
     writer.close({"complete": "false"})
     with pytest.raises(BagError, match="is closed"):
         writer.write_steps(layout, layout.records(1), np.arange(1))
+
+
+def test_two_writers_of_one_bag_never_mix(tmp_path):
+    path = tmp_path / "shared.mcap"
+    first = BagWriter(path, metadata=METADATA)
+    with pytest.raises(BagError, match=r"shared\.mcap\.part' exists"):
+        BagWriter(path, metadata=METADATA)
+    first.add_topic("/clock", t.CLOCK_MSG)
+    first.write("/clock", 0, cdr.encode_clock(0))
+    first.close(STATUS)
+    with pytest.raises(BagError, match="already exists"):
+        BagWriter(path, metadata=METADATA)
+    assert read_bag(path).topics["/clock"].stamp_ns.tolist() == [0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["shared.mcap"]
+
+
+def test_a_bag_that_appears_meanwhile_is_not_overwritten(tmp_path):
+    path = tmp_path / "run.mcap"
+    writer = BagWriter(path, metadata=METADATA)
+    path.write_bytes(b"someone else's")
+    with pytest.raises(BagError, match="appeared while this run wrote it"):
+        writer.close(STATUS)
+    assert path.read_bytes() == b"someone else's"
+    assert read_bag(tmp_path / "run.mcap.part").metadata["run_status"] == STATUS
