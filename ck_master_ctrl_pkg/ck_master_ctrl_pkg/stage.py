@@ -2,7 +2,8 @@
 
 Dual drive: :class:`~ck_master_ctrl_pkg.master_law.MasterController`; single-motor baseline:
 :class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection trips here,
-as a CNC drive's position controller does.
+as a CNC drive's position controller does, and so do the torque protections
+(:mod:`ck_master_ctrl_pkg.torque_monitor`) on the command it gives.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.timebase import time_s
 from ck_master_ctrl_pkg.baseline import BaselinePid
 from ck_master_ctrl_pkg.master_law import MasterController
+from ck_master_ctrl_pkg.torque_monitor import TorqueMonitor
 from ck_master_ctrl_pkg.trajectory import RefSample, make_trajectory
 
 
@@ -33,6 +35,7 @@ class MasterStage:
         self._master_step = MasterController(params).step
         self._baseline_step = BaselinePid(params).step
         self._initial_preload_N = initial_preload_N(params)
+        self._check_torque = TorqueMonitor(params).check
 
     def step(
         self, k: int, scale_position_m: float, master_speed_rad_s: float, dob_prev_N: float | None,
@@ -42,7 +45,8 @@ class MasterStage:
 
         ``dob_prev_N`` and ``preload_prev_N`` are the DOB estimate and the slave's preload command
         of step ``k-1``; at ``k = 0`` they are 0 N and the preload the run starts with.
-        Raises :class:`FollowingErrorTrip` when the following error exceeds its limit.
+        Raises :class:`FollowingErrorTrip` when the following error exceeds its limit, and a
+        :mod:`~ck_master_ctrl_pkg.torque_monitor` trip when the torque command calls for one.
         """
         ref = self._sample(time_s(k, self._period_s))
         error_m = ref.position_m - scale_position_m
@@ -58,4 +62,5 @@ class MasterStage:
             )
         else:
             torque_Nm = self._baseline_step(ref, scale_position_m)
+        self._check_torque(k, torque_Nm)
         return torque_Nm, ref

@@ -45,6 +45,7 @@ from numba import njit
 from ck_plant_pkg.backlash import contact_force_N, spring_energy_J
 from ck_plant_pkg.friction import friction_force_N
 from ck_plant_pkg.layout import (
+    P_ANGLE_LIMIT_RAD,
     P_BRANCH_DAMPING_NS_PER_M,
     P_BREAKAWAY_N,
     P_BREAKAWAY_VELOCITY_M_S,
@@ -266,20 +267,19 @@ def rest_state(y: np.ndarray, x0_m: float, master_preload_N: float, p: np.ndarra
 
 @njit(cache=True, error_model="numpy")
 def first_invalid_state(y: np.ndarray, p: np.ndarray) -> int:
-    """Index of the first state that is not finite or whose position leaves the state limit; -1 if none.
+    """Index of the first state that is not finite, or beyond its limit; -1 if none.
 
-    Positions are the carriage position and the motor angles at the pitch line ``(r/i) theta``.
+    The carriage position (m) is held to the state limit, the motor angles (rad) to the angle limit.
     """
     for index in range(y.shape[0]):
         if not math.isfinite(y[index]):
             return index
-    limit_m = p[P_STATE_LIMIT_M]
-    lever = p[P_LEVER_M_PER_RAD]
-    if abs(y[Y_X]) >= limit_m:
+    if abs(y[Y_X]) >= p[P_STATE_LIMIT_M]:
         return Y_X
-    if abs(lever * y[Y_THETA_M]) >= limit_m:
+    angle_limit_rad = p[P_ANGLE_LIMIT_RAD]
+    if abs(y[Y_THETA_M]) >= angle_limit_rad:
         return Y_THETA_M
-    if abs(lever * y[Y_THETA_S]) >= limit_m:
+    if abs(y[Y_THETA_S]) >= angle_limit_rad:
         return Y_THETA_S
     return -1
 

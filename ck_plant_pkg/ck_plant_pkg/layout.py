@@ -50,7 +50,8 @@ P_GUIDE_VISCOUS_NS_PER_M = 23
 P_DUAL = 24
 P_STATE_LIMIT_M = 25
 P_LOSS_SPEED_RAD_S = 26
-N_PARAMETERS = 27
+P_ANGLE_LIMIT_RAD = 27
+N_PARAMETERS = 28
 
 MODEL_CODES: dict[str, int] = {"rectangular": 0, "fourier": 1, "mean": 2}
 """Integer code of each ``gear.stiffness_model`` value, as the compiled kernels take it."""

@@ -16,6 +16,7 @@ from ck_plant_pkg.friction_levels import COULOMB_VELOCITY_SHARE, breakaway_force
 from ck_plant_pkg.layout import (
     MODEL_CODES,
     N_PARAMETERS,
+    P_ANGLE_LIMIT_RAD,
     P_BRANCH_DAMPING_NS_PER_M,
     P_BREAKAWAY_N,
     P_BREAKAWAY_VELOCITY_M_S,
@@ -78,6 +79,7 @@ def parameter_array(params: Mapping[str, float | int | str | bool]) -> np.ndarra
     p[P_GUIDE_VISCOUS_NS_PER_M] = float(params["friction.viscous_Ns_per_m"])
     p[P_DUAL] = 1.0 if params["control.drive"] == "dual" else 0.0
     p[P_STATE_LIMIT_M] = float(params["protection.state_limit_m"])
+    p[P_ANGLE_LIMIT_RAD] = float(params["protection.angle_limit_rad"])
     loss_speed_m_s = COULOMB_VELOCITY_SHARE * float(params["friction.breakaway_velocity_m_s"])
     p[P_LOSS_SPEED_RAD_S] = loss_speed_m_s / p[P_LEVER_M_PER_RAD]
     return p

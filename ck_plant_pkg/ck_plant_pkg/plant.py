@@ -139,10 +139,17 @@ class DrivePlant:
         if bad >= 0:
             raise SimulationDiverged(
                 f"plant state {STATE_NAMES[bad]!r} = {float(self.state[bad])!r} after step k = {k} "
-                f"(t = {time_s(k + 1, self._period_s):.6g} s): not finite or beyond protection.state_limit_m "
-                f"= {self._p[layout.P_STATE_LIMIT_M]:g} m; inputs were master {master_torque_cmd_Nm!r} Nm, "
-                f"slave {slave_torque_cmd_Nm!r} Nm, cutting force {cutting_force_N!r} N"
+                f"(t = {time_s(k + 1, self._period_s):.6g} s): {self._limit_text(bad)}; inputs were master "
+                f"{master_torque_cmd_Nm!r} Nm, slave {slave_torque_cmd_Nm!r} Nm, cutting force {cutting_force_N!r} N"
             )
+
+    def _limit_text(self, index: int) -> str:
+        """What state ``index`` is held to, with the limit's name and unit."""
+        if index == layout.Y_X:
+            return f"not finite or beyond protection.state_limit_m = {self._p[layout.P_STATE_LIMIT_M]:g} m"
+        if index in (layout.Y_THETA_M, layout.Y_THETA_S):
+            return f"not finite or beyond protection.angle_limit_rad = {self._p[layout.P_ANGLE_LIMIT_RAD]:g} rad"
+        return "not finite"
 
     def outputs(self, k: int) -> PlantOutputs:
         """Outputs at step ``k`` (the current state), with the elastic error of the last cutting force."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import io
 import json
 import re
-from contextlib import redirect_stdout
+from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 from typing import Any
 
@@ -82,3 +82,46 @@ def test_an_overload_saturates_the_torque_and_trips_the_following_error(tmp_path
     assert protection["following_error_peak_um"] <= protection["following_error_limit_um"]
     assert "following-error trip" in result["stop_reason"]
     assert result["steps"] == int(trip.group(1)), "every step before the trip is in the bag"
+
+
+def run_cli_failing(tmp_path: Path, argv: list[str]) -> tuple[str, dict[str, str]]:
+    """``ckdrive run ARGV`` in this process (direct executor): its one error line and run status."""
+    bag = tmp_path / "run.mcap"
+    err = io.StringIO()
+    with redirect_stderr(err), redirect_stdout(io.StringIO()):
+        assert main(["run", *argv, "--no-progress", "--bag", str(bag)]) == 1
+    assert err.getvalue().startswith("error: run failed: ") and err.getvalue().count("\n") == 1, err.getvalue()
+    return err.getvalue(), run_status(bag)
+
+
+STIFF = ["--set", "master.position_gain_per_s=10000", "--set", "master.speed_gain_Nms_per_rad=10000"]
+
+
+@pytest.mark.parametrize("raised", [False, True], ids=["at-the-torque-limit", "limits-raised"])
+def test_a_loop_tuned_unstable_trips(tmp_path: Path, raised: bool) -> None:
+    # Gains far above the commissioned ones: the loop swings at full torque (and grows without bound
+    # once the torque and following-error limits are raised); the drive trips within a few swings.
+    limits = ["--set", "motor.torque_limit_Nm=10000", "--set", "protection.following_error_limit_m=1.0"]
+    extra = limits if raised else []
+    err, status = run_cli_failing(tmp_path, ["step", *STIFF, *extra])
+    assert "unstable-loop trip at step" in err, err
+    assert "unstable-loop trip" in status["reason"] and int(status["steps"]) > 0, status
+
+
+def test_a_torque_held_at_its_limit_trips(tmp_path: Path) -> None:
+    # 300 kN against the carriage with the following-error limit out of the way: the master holds its
+    # torque limit until the sustained-torque protection trips.
+    scenario = scenario_file(tmp_path, "overload", {"kind": "step", "time_s": 0.05, "force_N": -3e5})
+    err, status = run_cli_failing(tmp_path, ["--scenario-file", str(scenario),
+                                             "--set", "protection.following_error_limit_m=1.0",
+                                             "--set", "protection.torque_limit_time_s=0.1"])
+    assert "torque-limit trip at step" in err and "protection.torque_limit_time_s = 0.1 s" in err, err
+    assert "torque-limit trip" in status["reason"]
+
+
+def test_a_motor_angle_is_held_to_its_own_limit_in_radians(tmp_path: Path) -> None:
+    # The 0.1 mm step turns the motors by 1e-4 m / (0.08 m / 50) = 0.0625 rad.
+    err, status = run_cli_failing(tmp_path, ["step", "--set", "protection.angle_limit_rad=0.01"])
+    assert "_angle_rad'" in err and "beyond protection.angle_limit_rad = 0.01 rad" in err, err
+    assert "protection.state_limit_m" not in err
+    assert status["complete"] == "false"

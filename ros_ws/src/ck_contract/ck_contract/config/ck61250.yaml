@@ -84,7 +84,11 @@
       derivative_filter_Hz: 300.0 # first-order filter on the derivative
     protection:
       following_error_limit_m: 0.005  # drive trips when |x_ref - x_scale| exceeds it
-      state_limit_m: 10.0         # any |position| beyond it is divergence
+      state_limit_m: 10.0         # a carriage |position| beyond it is divergence
+      angle_limit_rad: 6250.0     # a motor |angle| beyond it is divergence: the same 10 m at the pitch line (i / r = 50 / 0.08 m)
+      torque_limit_time_s: 0.5    # trip when the master's torque command sits at motor.torque_limit_Nm this long (ckdrive choice: no move of this axis needs the limit; the built-in scenarios never reach it)
+      oscillation_window_s: 1.0   # unstable-loop trip: window in which the master's torque swings between +-motor.rated_torque_Nm are counted
+      oscillation_reversals: 5    # more swings than this in the window trip the drive (ckdrive choice: the built-in scenarios swing at most once in any second)
     lockstep:
       timeout_s: 10.0             # a node waiting longer than this for a step's input aborts the run (room for a loaded 2-core machine)
     run:
