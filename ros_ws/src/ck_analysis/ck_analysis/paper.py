@@ -41,6 +41,7 @@ from ck_analysis.paper_report import PAPER_SHARES_PCT, build_tables, render_repo
 from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
+from ck_drive.interrupts import RunInterrupted
 from ck_drive.run_spec import DRIVES, EXECUTORS, prepare
 from ck_drive.runner import RunFailed, execute
 
@@ -106,7 +107,7 @@ def run_job(job: Job, executor: str, out_dir: Path) -> JobOutput:
         try:
             outcome = execute(spec, show_progress=False)
         except RunFailed as exc:
-            if isinstance(exc.__cause__, KeyboardInterrupt):
+            if isinstance(exc.__cause__, (KeyboardInterrupt, RunInterrupted)):
                 raise KeyboardInterrupt from None  # the user stopped the report, not this run
             outcome = exc.outcome
         record.update(complete=outcome.complete, reason=outcome.reason, wall_s=outcome.wall_s, sim_s=outcome.sim_s,

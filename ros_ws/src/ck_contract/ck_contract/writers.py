@@ -63,6 +63,13 @@ class WriterGuard:
                         "there, from one endpoint)")
         return ""
 
+    def others(self, topic: str) -> str:
+        """The publisher endpoints of ``topic`` other than its pinned writer, described; '' if none."""
+        pinned = self._writers.get(topic)
+        return ", ".join(f"{self._who(info)!r} (endpoint {gid_hex(info.endpoint_gid)})"
+                         for info in self._node.get_publishers_info_by_topic(topic)
+                         if bytes(info.endpoint_gid) != pinned)
+
     def _foreign_on(self, topic: str, expected: str, infos: list[TopicEndpointInfo]) -> list[TopicEndpointInfo]:
         pinned = self._writers.get(topic)
         if pinned is not None:

@@ -14,6 +14,7 @@ also stops it as soon as a foreign publisher endpoint appears on any topic
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -31,7 +32,7 @@ from ck_contract.lockstep_node import (
 )
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
-from ck_contract.writers import WriterGuard
+from ck_contract.writers import NAME_WAIT_S, UNKNOWN_NODE_NAME, WriterGuard
 from ck_drive.bag_writer import BagWriter
 
 
@@ -66,6 +67,7 @@ class RecorderNode(Node):
         self.failure: NodeFailure | None = None
         self.refused = 0
         """Messages not recorded: not from the topic's writer."""
+        self._refused_first: tuple[str, int, int, float] | None = None
         self._writers = WriterGuard(self, [(self.resolve_topic_name(s.name), s.publisher) for s in t.TOPICS],
                                     self.get_namespace())
 
@@ -97,18 +99,23 @@ class RecorderNode(Node):
         return callback
 
     def _refuse(self, topic: str, stamp: int) -> None:
-        """Leave out a message that is not the next of ``topic``'s writer, and fail the run."""
+        """Leave out a message that is not the next of ``topic``'s writer; :meth:`check` fails the run."""
         self.refused += 1
-        if self.failure is None:
-            k = self.counts[topic]
-            self.failure = NodeFailure(
-                t.RECORDER_NODE,
-                f"a message on {topic!r} stamped {stamp} ns where step {k} ({stamp_ns(k, self.period_s)} ns) was "
-                "due is not its writer's (one message per step, in order); it is not recorded and the run stops",
-            )
+        if self._refused_first is None:
+            self._refused_first = (topic, stamp, self.counts[topic], time.monotonic())
 
     def check(self) -> None:
         """Raise :class:`NodeFailure` when a message was refused or a foreign publisher is on a topic."""
+        if self.failure is None and self._refused_first is not None:
+            topic, stamp, k, when = self._refused_first
+            others = self._writers.others(topic)
+            if UNKNOWN_NODE_NAME not in others or time.monotonic() - when > NAME_WAIT_S:  # named, or waited
+                self.failure = NodeFailure(
+                    t.RECORDER_NODE,
+                    f"a message on {topic!r} stamped {stamp} ns where step {k} ({stamp_ns(k, self.period_s)} ns) "
+                    f"was due is not its writer's (one message per step, in order; other publishers on it: "
+                    f"{others or 'none'}); it is not recorded and the run stops",
+                )
         if self.failure is None:
             foreign = self._writers.foreign()
             if foreign:
