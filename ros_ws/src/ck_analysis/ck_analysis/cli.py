@@ -15,6 +15,7 @@ from pathlib import Path
 
 from ck_contract.errors import CkDriveError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_drive.interrupts import interrupts_raise
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -187,7 +188,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ckdrive``; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        # SIGINT and SIGTERM end any command on one line (a run closes its bag first).
+        with interrupts_raise():
+            return COMMANDS[args.command](args)
     except CkDriveError as exc:
         print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_FAILED
