@@ -3,8 +3,9 @@
 Dual drive: :class:`~ck_master_ctrl_pkg.master_law.MasterController`; one-motor drive
 (``single``): the same cascade with the one-motor gains and backlash pulse
 (:func:`~ck_master_ctrl_pkg.master_law.single_cascade_params`); the paper's baseline
-(``single_pid``): :class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection trips here,
-as a CNC drive's position controller does.
+(``single_pid``): :class:`~ck_master_ctrl_pkg.baseline.BaselinePid`. The following-error protection
+trips here, as a CNC drive's position controller does, and so do the torque protections
+(:mod:`ck_master_ctrl_pkg.torque_monitor`) on the command it gives.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.timebase import time_s
 from ck_master_ctrl_pkg.baseline import BaselinePid
 from ck_master_ctrl_pkg.master_law import MasterController, single_cascade_params
+from ck_master_ctrl_pkg.torque_monitor import TorqueMonitor
 from ck_master_ctrl_pkg.trajectory import RefSample, make_trajectory
 
 
@@ -38,6 +40,7 @@ class MasterStage:
         self._master_step = self._master.step
         self._baseline_step = BaselinePid(params).step
         self._initial_preload_N = initial_preload_N(params)
+        self._check_torque = TorqueMonitor(params).check
 
     def retune(self, params: Mapping[str, Any]) -> None:
         """Take the dual drive's gains from ``params`` from the next step on (a live change; the
@@ -52,7 +55,8 @@ class MasterStage:
 
         ``dob_prev_N`` and ``preload_prev_N`` are the DOB estimate and the slave's preload command
         of step ``k-1``; at ``k = 0`` they are 0 N and the preload the run starts with.
-        Raises :class:`FollowingErrorTrip` when the following error exceeds its limit.
+        Raises :class:`FollowingErrorTrip` when the following error exceeds its limit, and a
+        :mod:`~ck_master_ctrl_pkg.torque_monitor` trip when the torque command calls for one.
         """
         ref = self._sample(time_s(k, self._period_s))
         error_m = ref.position_m - scale_position_m
@@ -68,4 +72,5 @@ class MasterStage:
                 ref, scale_position_m, master_speed_rad_s, 0.0 if dob_prev_N is None else dob_prev_N,
                 self._initial_preload_N if preload_prev_N is None else preload_prev_N,
             )
+        self._check_torque(k, torque_Nm)
         return torque_Nm, ref

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 
 from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_drive.interrupts import interrupts_raise
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -84,9 +86,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", nargs="?", help=f"one of: {', '.join(SCENARIO_NAMES)} "
                                                   f"(when not given: {DEFAULT_SCENARIO}, or the one of --from-bag)")
     run.add_argument("--executor", default="direct", help=executors)
-    run.add_argument("--drive", default="dual", help="dual (master + slave preload) | single (one-motor cascade) | "
-                                                  "single_pid (the paper's PID)")
-    run.add_argument("--scenario-file", default="", metavar="JSON", help="a scenario of your own (replaces SCENARIO)")
+    run.add_argument("--drive", default=None, help="dual (master + slave preload; when not given, or as the "
+                                                  "parameters say) | single (one-motor cascade) | single_pid "
+                                                  "(the paper's PID)")
+    run.add_argument("--scenario-file", default=None, metavar="JSON", help="a scenario of your own (replaces SCENARIO)")
+    run.add_argument("--max-steps", type=int, default=None, metavar="N",
+                     help="allow a run of up to N steps (when not given: refuse more than 1000000)")
     run.add_argument("--bag", metavar="PATH", help="bag path (default: bags/<scenario>_<drive>_<executor>_<time>.mcap)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     _json_arg(run, "the summary")
@@ -178,31 +183,35 @@ def _write_json(path: str, document: dict) -> None:
 
 def _cmd_run(a: argparse.Namespace) -> int:
     from ck_analysis.analyze import analyze_bag, format_summary
-    from ck_drive.run_spec import parse_set, prepare
+    from ck_drive.run_spec import MAX_STEPS, parse_set, prepare
     from ck_drive.runner import execute
 
+    if a.json:
+        check_output_file(a.json, "--json")
     options: dict[str, Any] = {"drive": a.drive, "params_file": a.params, "overrides": parse_set(a.set),
-                               "scenario_file": a.scenario_file}
+                               "scenario_file": a.scenario_file,
+                               "max_steps": MAX_STEPS if a.max_steps is None else a.max_steps}
     scenario = a.scenario
     if a.from_bag:
         from ck_analysis.rerun import rerun_from_bag
 
-        if a.params or a.scenario_file or a.scenario is not None:
-            raise CkDriveError(f"--from-bag {a.from_bag!r} takes the scenario and parameters from the bag; "
+        if a.params or a.scenario_file or a.scenario is not None or a.drive is not None:
+            raise CkDriveError(f"--from-bag {a.from_bag!r} takes the scenario, drive and parameters from the bag; "
                                "allowed beside it: --set, --executor, --bag")
         rerun = rerun_from_bag(a.from_bag)
         scenario = rerun.scenario
         options.update(drive=rerun.drive, overrides={**rerun.overrides, **options["overrides"]},
-                       scenario_file=rerun.scenario_file, changes=rerun.changes)
+                       scenario_file=rerun.scenario_file or None, changes=rerun.changes)
     if a.pace is not None:
         if not a.pace >= 0 or a.pace == float("inf"):
             raise ParameterError(f"--pace {a.pace!r}; allowed: a number >= 0 (0 = as fast as possible, 1 = real time)")
         options["overrides"]["lockstep.pace"] = a.pace
-    spec = prepare(scenario or DEFAULT_SCENARIO, executor=a.executor, bag_path=a.bag, external=a.external,
-                   launch_file=a.launch_file, **options)
+    spec = prepare(scenario, executor=a.executor, bag_path=a.bag, external=a.external, launch_file=a.launch_file,
+                   **options)
     taps = _foxglove_tap(a.foxglove, spec.params)
     try:
-        outcome = execute(spec, show_progress=not a.no_progress, taps=taps)
+        outcome = execute(spec, show_progress=not a.no_progress, taps=taps,
+                          announce=lambda line: print(line, flush=True))
     finally:
         for tap in taps:
             tap.close()
@@ -210,7 +219,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
     result["real_time_factor"] = outcome.real_time_factor
     print(f"bag: {outcome.bag_path}")
     print(f"{outcome.steps} steps, {outcome.sim_s:.3f} s simulated in {outcome.wall_s:.2f} s "
-          f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, drive {options['drive']})")
+          f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, "
+          f"drive {spec.params['control.drive']})")
     print(format_summary(result))
     if a.json:
         _write_json(a.json, result)
@@ -220,6 +230,10 @@ def _cmd_run(a: argparse.Namespace) -> int:
 def _cmd_analyze(a: argparse.Namespace) -> int:
     from ck_analysis.analyze import analyze_bag, format_summary, write_plots
 
+    if a.json:
+        check_output_file(a.json, "--json")
+    if a.plots:
+        check_output_dir(a.plots, "--plots")
     result = analyze_bag(a.bag, a.params)
     print(format_summary(result))
     if a.json:
@@ -343,6 +357,31 @@ COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "play": _cmd_play, "scenar
             "study": _cmd_study, "bench": _cmd_bench}
 
 
+def check_output_file(path: str, flag: str) -> None:
+    """Refuse an output file whose folder is missing or not writable, or that is a folder."""
+    target = Path(path)
+    folder = target.parent
+    if target.is_dir():
+        raise CkDriveError(f"{flag} {path!r} is a folder; allowed: a file path")
+    if not folder.is_dir():
+        raise CkDriveError(f"{flag} {path!r}: folder {str(folder)!r} does not exist; allowed: a path in an "
+                           "existing folder")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise CkDriveError(f"{flag} {path!r}: folder {str(folder)!r} is not writable")
+
+
+def check_output_dir(path: str, flag: str) -> None:
+    """Refuse an output folder that is a file, or that cannot be created under its nearest
+    existing ancestor."""
+    target = Path(path)
+    existing = next(p for p in (target, *target.parents) if p.exists())  # '.' or '/' at the latest
+    if not existing.is_dir():
+        what = "is a file" if existing == target else f"lies under the file {str(existing)!r}"
+        raise CkDriveError(f"{flag} {path!r} {what}; allowed: a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise CkDriveError(f"{flag} {path!r}: folder {str(existing)!r} is not writable")
+
+
 def one_line(message: str) -> str:
     """``message`` on one line: its lines (a YAML parser's, say) joined with '; '."""
     return "; ".join(line.strip() for line in message.splitlines() if line.strip())
@@ -352,7 +391,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ckdrive``; returns the exit code."""
     args = _parser().parse_args(argv)
     try:
-        return COMMANDS[args.command](args)
+        # SIGINT and SIGTERM end any command on one line (a run closes its bag first).
+        with interrupts_raise():
+            return COMMANDS[args.command](args)
     except CkDriveError as exc:
         print(f"error: {one_line(str(exc))}", file=sys.stderr)
         return EXIT_FAILED
@@ -361,9 +402,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+EXIT_BROKEN_PIPE = 141
+"""Exit code when the reader of stdout went away (128 + SIGPIPE, what a shell reports for it)."""
+
+
 def console_main() -> None:
-    """Console-script wrapper: exit with :func:`main`'s code."""
-    raise SystemExit(main())
+    """Console-script wrapper: exit with :func:`main`'s code; quietly when stdout's reader is gone
+    (``ckdrive scenarios | head -1``)."""
+    try:
+        code = main()
+        sys.stdout.flush()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        code = EXIT_BROKEN_PIPE
+    sys.stderr.flush()
+    # Every output is closed and every child reaped by now. The middleware's C++ singletons (shared
+    # memory watchdog, participant factory) are not torn down at interpreter exit: their static
+    # destructors race its own threads and may abort a process that has done all its work.
+    os._exit(code)
 
 
 if __name__ == "__main__":

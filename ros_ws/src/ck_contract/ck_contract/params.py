@@ -141,6 +141,10 @@ SCHEMA: dict[str, Spec] = {
     "baseline.derivative_filter_Hz": _pos(1e5),
     "protection.following_error_limit_m": _pos(1.0),
     "protection.state_limit_m": _pos(1e4),
+    "protection.angle_limit_rad": _pos(1e8),
+    "protection.torque_limit_time_s": _pos(600.0),
+    "protection.oscillation_window_s": _pos(60.0),
+    "protection.oscillation_reversals": Spec(int, 1, 100000),
     "lockstep.timeout_s": Spec(float, 0.1, 600.0),
     "lockstep.start_timeout_s": Spec(float, 1.0, 86400.0),
     "lockstep.pace": _nonneg(1000.0),
@@ -255,6 +259,11 @@ def _coerce(name: str, value: Any, spec: Spec) -> Value:
             ) from None
     if kind is str and isinstance(value, str):
         return value
+    if kind in (int, float) and isinstance(value, str):
+        raise ParameterError(
+            f"parameter {name!r} = {value!r} is text, not a number (YAML numbers are written 1.5, 2e3, .inf, "
+            f".nan); allowed: {spec.allowed()}"
+        )
     raise ParameterError(
         f"parameter {name!r} = {value!r} has type {type(value).__name__}; allowed: {spec.allowed()}"
     )

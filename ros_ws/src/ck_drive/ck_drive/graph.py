@@ -31,6 +31,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
+from ck_drive.interrupts import RunInterrupted
 from ck_drive.launch_file import NAMESPACE, executable_path, launch_plan
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
@@ -42,33 +43,13 @@ RECORDER_NICE = 10
 """Nice levels the recorder's threads run below the launcher in ``processes``: it is off the
 lockstep's critical path, and the plant's window (``RECORDER_WINDOW_STEPS``) bounds its lag."""
 
-class RunInterrupted(CkDriveError):
-    """The launcher received SIGINT or SIGTERM."""
-
-
-@contextmanager
-def interrupts_raise() -> Iterator[None]:
-    """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the run is going.
-
-    The first signal raises; later ones are ignored until the block exits, so stopping the
-    node processes is not itself interrupted.
-    """
-    def handler(signum: int, _frame: Any) -> None:
-        for s in old:
-            signal.signal(s, signal.SIG_IGN)
-        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
-
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 @contextmanager
 def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
-    """An rclpy context in the run's domain with the run's parameter file for every node."""
+    """An rclpy context in the run's domain with the run's parameter file for every node; the
+    process environment is as before once it is shut down."""
+    saved = {name: os.environ.get(name) for name in lease.env()}
     os.environ.update(lease.env())
     transport.use_graph_profiles()
     context = Context()
@@ -78,6 +59,21 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
         yield context
     finally:
         rclpy.try_shutdown(context=context)
+        context.destroy()  # the DDS participant goes now, not at interpreter exit
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def first_missing_node(recorder: RecorderNode) -> str | None:
+    """The node whose outputs alone have the fewest recorded messages (the first to stop
+    publishing); None when the fewest are shared by several nodes' topics."""
+    low = min(recorder.counts.values())
+    owners = {wiring.publisher_of(spec.name) for spec in t.TOPICS
+              if recorder.counts[recorder.resolve_topic_name(spec.name)] == low}
+    return owners.pop() if len(owners) == 1 else None
 
 
 class GraphRun:
@@ -87,8 +83,8 @@ class GraphRun:
         self.spec = spec
         self.writer = writer
         self.progress = progress
-        self.lease = DomainLease()
-        print(f"domain {self.lease.domain_id}", file=sys.stderr, flush=True)
+        self._own_lease = spec.lease is None
+        self.lease = DomainLease.for_environment() if spec.lease is None else spec.lease
         self.tmp = tempfile.TemporaryDirectory(prefix="ckdrive-run-")
         self.params_path = Path(self.tmp.name) / "params.yaml"
         self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")
@@ -100,8 +96,9 @@ class GraphRun:
         self.stop = threading.Event()
 
     def close(self) -> None:
-        """Free the domain and the temporary files."""
-        self.lease.release()
+        """Free the domain (unless the caller holds it) and the temporary files."""
+        if self._own_lease:
+            self.lease.release()
         self.tmp.cleanup()
 
     def spin(self, executor: EventsExecutor, recorder: RecorderNode, nodes: list[LockstepNode],
@@ -131,6 +128,7 @@ class GraphRun:
             if self.stop.is_set():
                 raise RunInterrupted("the launcher was interrupted")
             recorder.announce_when_matched()
+            recorder.check()
             for node in nodes:
                 node.housekeeping()
             check()
@@ -191,7 +189,6 @@ def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
     return [cls(**node_kwargs) for cls in model_node_classes().values()]
 
 
-@interrupts_raise()
 def run_composed(
     spec: RunSpec, writer: BagWriter, progress: Progress,
     make_nodes: Callable[..., list[LockstepNode]] = model_nodes,
@@ -313,7 +310,6 @@ def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float)
             f"the run waits lockstep.start_timeout_s = {start_timeout_s:g} s")
 
 
-@interrupts_raise()
 def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """One OS process per model node (as the launch file lists them), recorder here; returns steps completed."""
     run = GraphRun(spec, writer, progress)
@@ -337,6 +333,12 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 )
 
         def check() -> None:
+            # A stopped node is named first: the others only wait for it (and time out).
+            for role, child in children.items():
+                if child.poll() is None and is_stopped(child.pid):
+                    outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
+                    raise NodeFailure(role, f"process {child.pid} is stopped (SIGSTOP, SIGTSTP or a debugger); "
+                                            f"its topics {outputs} went quiet (recorded: {recorder.quiet_topics()})")
             # A node fails when it exits non-zero, or as soon as it reports an error (it may take
             # a while to exit, or hang doing so).
             for role, child in children.items():
@@ -344,6 +346,11 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 if code == 0 or (code is None and not reported_error(logs[role])):
                     continue
                 own = last_error_line(logs[role])
+                culprit = first_missing_node(recorder)
+                if culprit not in (None, role) and (culprit not in children or children[culprit].poll() is None):
+                    # The reporter waited for a node that stopped publishing: name that node first.
+                    raise NodeFailure(culprit, f"its output went missing first (recorded: "
+                                               f"{recorder.quiet_topics()}); node {role!r} reported: {own}")
                 outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
                 detail = f"; it reported: {own}" if own else ""
                 state = "has not exited yet" if code is None else describe_exit(code)
@@ -380,11 +387,22 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
         run.close()
 
 
+def is_stopped(pid: int) -> bool:
+    """True while process ``pid`` is stopped (state T or t in ``/proc/<pid>/stat``)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text(encoding="ascii", errors="replace")
+    except OSError:
+        return False
+    return stat[stat.rindex(")") + 2:][:1] in ("T", "t")
+
+
 def stop_children(children: dict[str, subprocess.Popen[bytes]]) -> None:
-    """SIGTERM every child still running, SIGKILL what is left after a grace period; reap all."""
+    """SIGTERM every child still running (and SIGCONT, so a stopped one takes it), SIGKILL what
+    is left after a grace period; reap all."""
     for child in children.values():
         if child.poll() is None:
             child.terminate()
+            child.send_signal(signal.SIGCONT)
     deadline = time.monotonic() + STOP_GRACE_S
     for child in children.values():
         try:

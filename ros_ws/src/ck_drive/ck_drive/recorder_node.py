@@ -6,6 +6,12 @@ when every topic holds one message per step (and, in a paced run, the plant's fi
 is in: its reports are recorded too). The spin loop asks :attr:`RecorderNode.done` after every
 event, so completion is kept as a count of what is still short.
 
+Only the run's writers are recorded: a topic's next message must carry the stamp of the topic's
+next step (each writer publishes one message per step, in order, reliably), so a message from
+anyone else (another stamp, a step twice) is not written and stops the run; :meth:`RecorderNode.check`
+also stops it as soon as a foreign publisher endpoint appears on any topic
+(:class:`ck_contract.writers.WriterGuard`).
+
 Hosted by the ``composed`` and ``processes`` executors (which own the bag and close it with
 the reason of any failure), or started alone as the ``recorder_node`` executable (``ros2 run``,
 a launch file): it then writes the bag named by its parameter ``recorder.bag_path`` and closes it
@@ -27,10 +33,17 @@ from std_msgs.msg import String
 from ck_contract import cdr, messages, pacing
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
-from ck_contract.lockstep_node import PROGRESS_EVERY_STEPS, PROGRESS_TOPIC, READY_TOPIC, declare_contract_parameters
+from ck_contract.lockstep_node import (
+    PROGRESS_EVERY_STEPS,
+    PROGRESS_TOPIC,
+    READY_TOPIC,
+    NodeFailure,
+    declare_contract_parameters,
+)
 from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
 from ck_contract.scenarios import load_scenario
-from ck_contract.timebase import n_steps, stamp_ns
+from ck_contract.timebase import n_steps, period_ns, stamp_ns
+from ck_contract.writers import NAME_WAIT_S, UNKNOWN_NODE_NAME, WriterGuard
 from ck_drive.bag_writer import BagWriter
 from ck_drive.launch_file import BAG_PATH_PARAMETER
 
@@ -86,6 +99,12 @@ class RecorderNode(Node):
             messages.TOPIC_CLASSES[t.CLOCK], PROGRESS_TOPIC, messages.LOCKSTEP_QOS)
         self._reported_steps = 0
         self._announced = False
+        self.failure: NodeFailure | None = None
+        self.refused = 0
+        """Messages not recorded: not from the topic's writer."""
+        self._refused_first: tuple[str, int, int, float] | None = None
+        self._writers = WriterGuard(self, [(self.resolve_topic_name(s.name), s.publisher) for s in t.TOPICS],
+                                    self.get_namespace())
 
     def _on_message(self, topic: str) -> Any:
         """Callback recording the payloads of ``topic`` (its resolved name). Every
@@ -94,9 +113,18 @@ class RecorderNode(Node):
         write = self.writer.write
         counts = self.counts
         stamp_ns_of = cdr.stamp_ns_of
+        period = period_ns(self.period_s)
 
         def callback(data: bytes) -> None:
-            write(topic, stamp_ns_of(data), data)
+            stamp = stamp_ns_of(data)
+            if stamp != counts[topic] * period:
+                self._refuse(topic, stamp)
+                return
+            try:
+                write(topic, stamp, data)
+            except BagError as exc:  # disk full ...: the run stops, the bag keeps what it holds
+                self.failure = self.failure or NodeFailure(t.RECORDER_NODE, str(exc))
+                return
             count = counts[topic] = counts[topic] + 1
             if count == self.n_steps:
                 self._incomplete -= 1
@@ -119,6 +147,7 @@ class RecorderNode(Node):
                 self._incomplete -= 1
 
         return self.create_subscription(DiagnosticArray, pacing.PACING_TOPIC, callback, messages.LOCKSTEP_QOS, raw=True)
+
     def _on_change(self, topic: str) -> Any:
         """Callback recording a live parameter change (logged at the step it applies to)."""
         def callback(data: bytes) -> None:
@@ -126,6 +155,32 @@ class RecorderNode(Node):
             self.changes += 1
 
         return callback
+
+    def _refuse(self, topic: str, stamp: int) -> None:
+        """Leave out a message that is not the next of ``topic``'s writer; :meth:`check` fails the run."""
+        self.refused += 1
+        if self._refused_first is None:
+            self._refused_first = (topic, stamp, self.counts[topic], time.monotonic())
+
+    def check(self) -> None:
+        """Raise :class:`NodeFailure` when a message was refused or a foreign publisher is on a topic."""
+        if self.failure is None and self._refused_first is not None:
+            topic, stamp, k, when = self._refused_first
+            others = self._writers.others(topic)
+            if UNKNOWN_NODE_NAME not in others or time.monotonic() - when > NAME_WAIT_S:  # named, or waited
+                self.failure = NodeFailure(
+                    t.RECORDER_NODE,
+                    f"a message on {topic!r} stamped {stamp} ns where step {k} ({stamp_ns(k, self.period_s)} ns) "
+                    f"was due is not its writer's (one message per step, in order; other publishers on it: "
+                    f"{others or 'none'}); it is not recorded and the run stops",
+                )
+        if self.failure is None:
+            foreign = self._writers.foreign()
+            if foreign:
+                self.failure = NodeFailure(t.RECORDER_NODE, f"{foreign}; the run stops, and the bag holds only "
+                                                            "its writer's messages")
+        if self.failure is not None:
+            raise self.failure
 
     def report_progress(self) -> None:
         """Publish the stamp of the first step not held completely, if it moved on since the last report."""
@@ -188,7 +243,8 @@ def open_standalone_bag(bag_path: str, params: dict[str, Any], scenario: dict[st
 
 def record(node: RecorderNode, executor: Any) -> None:
     """Spin ``node`` alone until every step is recorded; raises :class:`CkDriveError` when nothing
-    started within ``lockstep.start_timeout_s`` or the run went quiet for ``lockstep.timeout_s``.
+    started within ``lockstep.start_timeout_s``, the run went quiet for ``lockstep.timeout_s``, or a
+    message or publisher not of the run's writers appeared (:meth:`RecorderNode.check`).
     While the start barrier is not passed it logs, once a second, the topics that lack a writer."""
     log = node.get_logger()
     start_timeout_s = float(node.params["lockstep.start_timeout_s"])
@@ -198,6 +254,7 @@ def record(node: RecorderNode, executor: Any) -> None:
     last_total = 0
     while not node.done:
         executor.spin_once(timeout_sec=0.05)
+        node.check()
         now = time.monotonic()
         total = sum(node.counts.values())
         if total != last_total:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 from ck_contract.errors import CkDriveError
 from ck_drive.bag_writer import BagWriter
+from ck_drive.domains import DomainLease
+from ck_drive.interrupts import interrupts_raise
 from ck_drive.progress import Progress
 from ck_drive.realtime import fifo_scheduling
 from ck_drive.run_spec import RunSpec
@@ -65,18 +67,26 @@ def wall_clock_record(now_ns: int) -> dict[str, str]:
     return {"run_start_utc": when.isoformat(timespec="microseconds"), "run_start_unix_ns": str(now_ns)}
 
 
+def _quiet(_line: str) -> None:
+    """Announce nothing."""
+
+
 def execute(spec: RunSpec, show_progress: bool = True, nodes: NodeClasses | None = None,
-            taps: Sequence[Tap] = ()) -> RunOutcome:
+            taps: Sequence[Tap] = (), announce: Callable[[str], None] = _quiet) -> RunOutcome:
     """Run ``spec``; the bag is closed (summary, footer, ``run_status`` metadata) in every case.
 
+    A ROS executor first takes the run's domain (:meth:`DomainLease.for_environment`), says
+    ``domain N`` through ``announce`` and writes it into the bag's ``ckdrive`` record as
+    ``ros_domain_id``; ``direct`` uses no ROS and records an empty one.
     ``nodes`` (role -> class, ``composed`` only: :mod:`ck_drive.user_nodes`) puts classes of
     the caller's own in place of model nodes; the bag's metadata ``ckdrive.user_nodes`` names them.
     Every message written to the bag is also handed to ``taps`` (a live viewer); a paced run's
     ``run_status`` carries its pacing (``pacing_*``: :func:`ck_contract.pacing.status_fields`).
 
-    A failure (node fault, timeout, divergence, trip, interrupt) ends the run; the bag keeps every
-    step recorded before it and says why it is incomplete, and :class:`RunFailed` is raised
-    after the bag is closed, so the caller reports it and exits non-zero.
+    A failure (node fault, timeout, divergence, trip, SIGINT, SIGTERM) ends the run; the bag keeps
+    every step recorded before it, says why it is incomplete and how many complete steps it holds,
+    and :class:`RunFailed` is raised after the bag is closed, so the caller reports it and exits
+    non-zero. Any other exception also closes the bag as incomplete, and is raised as it is.
     """
     check_node_classes(nodes or {}, spec.executor)
     run = _executor(spec.executor, nodes)
@@ -84,30 +94,41 @@ def execute(spec: RunSpec, show_progress: bool = True, nodes: NodeClasses | None
     if nodes:
         metadata = {**metadata, "ckdrive": {**metadata.get("ckdrive", {}), "user_nodes": describe(nodes)}}
     paced = float(spec.params["lockstep.pace"]) > 0
-    with fifo_scheduling(int(spec.params["lockstep.realtime_priority"]) if paced else 0):
-        return _execute(spec, metadata, run, paced, taps, show_progress)
+    with interrupts_raise():
+        lease = None if spec.executor == "direct" else DomainLease.for_environment()
+        try:
+            spec.lease = lease
+            metadata.setdefault("ckdrive", {})["ros_domain_id"] = "" if lease is None else str(lease.domain_id)
+            announce(f"domain {lease.domain_id}" + (" (ROS_DOMAIN_ID)" if lease.user_chosen else " (leased)")
+                     if lease is not None else "domain none (executor direct runs no ROS graph)")
+            with fifo_scheduling(int(spec.params["lockstep.realtime_priority"]) if paced else 0):
+                return _execute(spec, metadata, run, paced, taps, show_progress)
+        finally:
+            spec.lease = None
+            if lease is not None:
+                lease.release()
 
 
 def _execute(
     spec: RunSpec, metadata: dict[str, dict[str, str]], run: Callable[..., int], paced: bool, taps: Sequence[Tap],
     show_progress: bool,
 ) -> RunOutcome:
-    """:func:`execute` once the run's scheduling is set."""
+    """:func:`execute` once the run's domain and scheduling are set."""
     period_s = float(spec.params["control.period_s"])
     progress = Progress(spec.n_steps, period_s, f"{spec.scenario['name']} [{spec.executor}]", show_progress)
     bag = BagWriter(spec.bag_path, metadata={**metadata, WALL_CLOCK: wall_clock_record(time.time_ns())})
     writer = TappedWriter(bag, taps) if (taps or paced) else bag
     start = time.monotonic()
-    steps = 0
     failure: BaseException | None = None
     try:
-        steps = run(spec, writer, progress)
-    except (CkDriveError, KeyboardInterrupt) as exc:
+        run(spec, writer, progress)
+    except BaseException as exc:
         failure = exc
     finally:
         progress.close()
         wall_s = time.monotonic() - start
         reason = "" if failure is None else (str(failure) or type(failure).__name__)
+        steps = writer.complete_steps()
         writer.close({
             "complete": "true" if failure is None else "false",
             "reason": reason,
@@ -117,6 +138,8 @@ def _execute(
             **(writer.status() if isinstance(writer, TappedWriter) else {}),
         })
     outcome = RunOutcome(spec.bag_path, failure is None, reason, steps, spec.n_steps, wall_s, steps * period_s)
-    if failure is not None:
+    if isinstance(failure, (CkDriveError, KeyboardInterrupt)):
         raise RunFailed(outcome) from failure
+    if failure is not None:
+        raise failure
     return outcome
