@@ -38,7 +38,7 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
         "carriage.structure_stiffness_N_per_m", "friction.mu", "friction.drag_N", "friction.breakaway_ratio",
         "friction.breakaway_velocity_m_s", "friction.viscous_Ns_per_m", "thermal.expansion_per_K",
         "thermal.temperature_rise_K", "thermal.rise_time_s", "thermal.reference_position_m", "scale.resolution_m",
-        "protection.state_limit_m",
+        "protection.state_limit_m", "protection.angle_limit_rad",
     ),
     t.INJECTOR_NODE: LOCKSTEP,
     t.DOB_NODE: (*LOCKSTEP, *DRIVE_TRAIN, "dob.cutoff_Hz", "dob.nominal_mass_scale", "dob.velocity_source"),
@@ -51,7 +51,8 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
         "dob.cutoff_Hz", "single.position_gain_per_s", "single.speed_gain_Nms_per_rad",
         "single.speed_integral_time_s", "single.friction_ff_N", "single.friction_ff_viscous_Ns_per_m",
         "single.backlash_pulse_time_s", "baseline.kp_N_per_m", "baseline.ki_N_per_m_s", "baseline.kd_Ns_per_m",
-        "baseline.derivative_filter_Hz", "protection.following_error_limit_m",
+        "baseline.derivative_filter_Hz", "protection.following_error_limit_m", "protection.torque_limit_time_s",
+        "protection.oscillation_window_s", "protection.oscillation_reversals", "motor.rated_torque_Nm",
     ),
     t.SLAVE_NODE: (
         *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "slave.force_gain", "slave.force_integral_time_s",
