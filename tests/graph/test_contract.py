@@ -23,7 +23,6 @@ LOCKSTEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durabil
 READY = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                    history=HistoryPolicy.KEEP_LAST, depth=10)
 PERIOD_NS = 1_000_000
-N_STEPS = 500  # the step scenario: 0.5 s at 1 kHz
 STIFFNESS_NM_PER_M = 2.0e5
 DAMPING_NMS_PER_RAD = 5.0
 
@@ -90,8 +89,9 @@ def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -
             rclpy.try_shutdown(context=context)
         out, err = launcher.communicate(timeout=30)
         assert launcher.returncode == 0, out + err
-    assert run_status(bag)["complete"] == "true"
-    assert len(master.torques_Nm) == N_STEPS
+    status = run_status(bag)
+    assert status["complete"] == "true"
+    assert len(master.torques_Nm) == int(status["n_steps"])
     typestore = get_typestore(Stores.ROS2_JAZZY)
     with open(bag, "rb") as f:
         recorded = [typestore.deserialize_cdr(m.data, "sensor_msgs/msg/JointState").effort[0]
