@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ck_analysis.figures import _save
+from ck_analysis.figures import save_figure
 from ck_analysis.study.spec import StudySpec
 from ck_analysis.study.summary import cases, column, numeric_parameters
 
@@ -47,7 +47,7 @@ def _histogram(rows: Sequence[dict[str, Any]], metric: str, path: Path) -> Path 
     ax.set_xlabel(metric)
     ax.set_ylabel("runs")
     ax.legend(fontsize=8, loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _tornado(case_summary: dict[str, Any], metric: str, path: Path) -> Path | None:
@@ -65,7 +65,7 @@ def _tornado(case_summary: dict[str, Any], metric: str, path: Path) -> Path | No
     ax.set_xlabel(f"{metric} (fitted, parameter from its lowest to its highest value run)")
     ax.set_title(f"{case_summary['scenario']} / {case_summary['drive']}: main effects, "
                  f"R² {effects['r2']:.2f}, {effects['n']} runs", fontsize=9)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _scatter(rows: Sequence[dict[str, Any]], metric: str, parameters: Sequence[str], path: Path) -> Path | None:
@@ -87,7 +87,7 @@ def _scatter(rows: Sequence[dict[str, Any]], metric: str, parameters: Sequence[s
     if not drawn:
         return None
     axes[0].legend(fontsize=7, loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def write_plots(spec: StudySpec, rows: Sequence[dict[str, Any]], summary: dict[str, Any], folder: Path) -> list[Path]:
