@@ -15,6 +15,9 @@ from ck_contract import wiring
 from ck_contract.topics import RECORDER_NODE
 from ck_drive.launch_file import default_launch_file, executables, read_launch_file
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "graph"))
+from helpers import run_env
+
 CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
 # The launch XML frontend's names, from `launch` (launch/actions: DeclareLaunchArgument's <arg>)
 # and `launch_ros` (actions/node.py: Node.parse, and its <param> and <remap> children).
@@ -82,7 +85,7 @@ def test_the_processes_executor_follows_an_edited_copy(tmp_path: Path, old: str,
     bag = tmp_path / "run.mcap"
     result = subprocess.run([CKDRIVE, "run", "step", "--executor", "processes", "--bag", str(bag),
                              "--launch-file", str(launch), "--no-progress"],
-                            capture_output=True, text=True, timeout=120)
+                            capture_output=True, text=True, timeout=120, env=run_env())
     assert result.returncode == 1, result.stdout + result.stderr
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error:") and named in lines[0], result.stderr
@@ -103,6 +106,6 @@ def test_a_reordered_copy_runs(tmp_path: Path) -> None:
     bag = tmp_path / "run.mcap"
     result = subprocess.run([CKDRIVE, "run", "step", "--executor", "processes", "--bag", str(bag),
                              "--launch-file", str(launch), "--no-progress"],
-                            capture_output=True, text=True, timeout=300)
+                            capture_output=True, text=True, timeout=300, env=run_env())
     assert result.returncode == 0, result.stderr
     assert bag.is_file()

@@ -11,6 +11,7 @@ import pytest
 DOC = Path(__file__).resolve().parents[2] / "docs" / "api.md"
 
 
+@pytest.mark.usefixtures("no_user_domain")
 def test_the_blocks_of_docs_api_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd):
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), flags=re.S)
     assert len(blocks) >= 6

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -24,7 +25,8 @@ def test_every_example_is_checked():
 
 def run_example(script: str, out: Path) -> subprocess.CompletedProcess[str]:
     """Run ``examples/<script> --out <out>``; assert it exits 0 and leaves every file it writes."""
-    done = subprocess.run([sys.executable, str(EXAMPLES / script), "--out", str(out)], capture_output=True,
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}  # the run leases a domain of its own
+    done = subprocess.run([sys.executable, str(EXAMPLES / script), "--out", str(out)], env=env, capture_output=True,
                           text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
     for name in WRITES[script]:

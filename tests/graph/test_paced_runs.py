@@ -20,6 +20,8 @@ from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
 from ck_master_ctrl_pkg.master_node import MasterNode
 
+pytestmark = pytest.mark.usefixtures("no_user_domain")  # in-process runs lease a domain of their own
+
 LATE_STEPS = (100, 101, 300)
 LATE_BY_S = 0.02
 N_STEPS = 500

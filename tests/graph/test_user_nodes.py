@@ -14,6 +14,8 @@ from ck_contract import topics as t
 from ck_contract.errors import ParameterError
 from ck_master_ctrl_pkg.master_node import MasterNode
 
+pytestmark = pytest.mark.usefixtures("no_user_domain")  # in-process runs lease a domain of their own
+
 
 class SameMaster(MasterNode):
     """Our master under another name: the run must not change by a bit."""

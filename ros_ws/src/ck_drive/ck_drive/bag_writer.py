@@ -174,12 +174,14 @@ def _serialised(*records: McapRecord) -> bytes:
 
 
 class _Channel:
-    """A registered topic: its MCAP channel id and the sequence number of its next message."""
+    """A registered topic: its MCAP channel id, the sequence number of its next message, and whether
+    it carries one message per step."""
 
-    __slots__ = ("id", "sequence")
+    __slots__ = ("id", "per_step", "sequence")
 
-    def __init__(self, channel_id: int) -> None:
+    def __init__(self, channel_id: int, per_step: bool = True) -> None:
         self.id = channel_id
+        self.per_step = per_step
         self.sequence = 0
 
 
@@ -473,8 +475,10 @@ class BagWriter:
         ))
         self._chunk = _Chunk()
 
-    def add_topic(self, topic: str, msg_type: str) -> None:
-        """Register ``topic`` with ``msg_type`` (``pkg/msg/Type``); BagError if already registered."""
+    def add_topic(self, topic: str, msg_type: str, per_step: bool = True) -> None:
+        """Register ``topic`` with ``msg_type`` (``pkg/msg/Type``); BagError if already registered.
+        ``per_step``: the topic has one message per step (it counts in :meth:`complete_steps`); an
+        event topic (parameter changes, pacing reports) does not."""
         self._open_file()
         if topic in self._channels:
             raise BagError(f"bag {str(self.path)!r}: topic {topic!r} is already registered")
@@ -491,7 +495,7 @@ class BagWriter:
         )
         self._channel_records.append(channel)
         self._chunk.records += _serialised(channel)
-        self._channels[topic] = _Channel(channel.id)
+        self._channels[topic] = _Channel(channel.id, per_step)
 
     def write(self, topic: str, log_time_ns: int, data: bytes, publish_time_ns: int | None = None) -> None:
         """Append one CDR payload on ``topic``; times in ns (publish time defaults to log time).
@@ -510,9 +514,9 @@ class BagWriter:
                 self._finish_chunk()
 
     def complete_steps(self) -> int:
-        """Messages of the topic with the fewest, written or buffered (one per step and topic:
-        the number of complete steps); 0 without topics or once closed."""
-        return min((channel.sequence for channel in self._channels.values()), default=0)
+        """Messages of the per-step topic with the fewest, written or buffered (one per step and
+        topic: the number of complete steps); 0 without topics or once closed."""
+        return min((channel.sequence for channel in self._channels.values() if channel.per_step), default=0)
 
     @property
     def chunk_room_bytes(self) -> int:

@@ -244,7 +244,7 @@ def run_direct(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
         return schedule.n_steps
     pacer = Pacer(period_ns(schedule.period_s), pace, str(spec.params["lockstep.on_deadline_miss"]))
     topic = resolved(PACING_TOPIC)
-    writer.add_topic(topic, PACING_MSG)
+    writer.add_topic(topic, PACING_MSG, per_step=False)
     n = schedule.n_steps
 
     def paced_step(k: int) -> None:

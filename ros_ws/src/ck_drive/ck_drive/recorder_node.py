@@ -90,7 +90,7 @@ class RecorderNode(Node):
         if float(self.params["lockstep.pace"]) > 0:
             self._subs.append((self._record_pacing(), t.PLANT_NODE))
         changes = self.resolve_topic_name(PARAMETER_CHANGES_TOPIC)
-        writer.add_topic(changes, PARAMETER_EVENT)
+        writer.add_topic(changes, PARAMETER_EVENT, per_step=False)
         self.changes = 0
         self._changes_sub = self.create_subscription(
             ParameterEvent, PARAMETER_CHANGES_TOPIC, self._on_change(changes), messages.LOCKSTEP_QOS, raw=True)
@@ -137,7 +137,7 @@ class RecorderNode(Node):
         """Subscribe to the paced plant's reports and record them; the run is complete once the
         final one is in as well."""
         topic = self.resolve_topic_name(pacing.PACING_TOPIC)
-        self.writer.add_topic(topic, pacing.PACING_MSG)
+        self.writer.add_topic(topic, pacing.PACING_MSG, per_step=False)
         if self.n_steps > 0:
             self._incomplete += 1
 

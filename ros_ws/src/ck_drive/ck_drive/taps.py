@@ -42,9 +42,9 @@ class TappedWriter:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._writer, name)
 
-    def add_topic(self, topic: str, msg_type: str) -> None:
+    def add_topic(self, topic: str, msg_type: str, per_step: bool = True) -> None:
         """Register ``topic`` in the bag and with every tap."""
-        self._writer.add_topic(topic, msg_type)
+        self._writer.add_topic(topic, msg_type, per_step)
         for tap in self._taps:
             tap.add_topic(topic, msg_type)
 
