@@ -24,28 +24,32 @@ pytestmark = pytest.mark.usefixtures("no_user_domain")  # in-process runs lease 
 
 LATE_STEPS = (100, 101, 300)
 LATE_BY_S = 0.02
-N_STEPS = 500
+N_STEPS = 600  # the step scenario: 0.6 s at 1 kHz
 
 
 class LateMaster(MasterNode):
-    """The master, its outputs of :data:`LATE_STEPS` published :data:`LATE_BY_S` late."""
+    """The master, its outputs of :data:`LATE_STEPS` published :data:`LATE_BY_S` late; what it
+    computes meanwhile waits behind them, so it publishes in step order as a slow node does."""
 
     def __init__(self, **kw: Any) -> None:
         super().__init__(**kw)
         self._timers: list[Any] = []
+        self._queued: list[tuple[str, int, Any]] = []
 
     def publish_joints(self, topic: str, k: int, fields: Any) -> None:
-        if k not in LATE_STEPS:
+        if k not in LATE_STEPS and not self._queued:
             super().publish_joints(topic, k, fields)
             return
-        publish = super().publish_joints
+        self._queued.append((topic, k, fields))
+        if len(self._queued) == 1:  # the first late output: publish the queue LATE_BY_S from now
+            timer = self.create_timer(LATE_BY_S, lambda: self._release(timer))
+            self._timers.append(timer)
 
-        def later() -> None:
-            timer.cancel()
-            publish(topic, k, fields)
-
-        timer = self.create_timer(LATE_BY_S, later)
-        self._timers.append(timer)
+    def _release(self, timer: Any) -> None:
+        timer.cancel()
+        queued, self._queued = self._queued, []
+        for topic, k, fields in queued:
+            super().publish_joints(topic, k, fields)
 
 
 def nodes_with_late_master(**kw: Any) -> list[Any]:
@@ -60,7 +64,7 @@ def run_late(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, policy: str) -> Pa
     """A composed run of ``step`` at --pace 1 with the late master, ``policy`` on a miss."""
     spec = prepare("step", executor="composed", bag_path=tmp_path / f"{policy}.mcap",
                    overrides={"lockstep.pace": 1.0, "lockstep.on_deadline_miss": policy})
-    monkeypatch.setattr(runner, "_executor", lambda _name: (
+    monkeypatch.setattr(runner, "_executor", lambda _name, _nodes=None: (
         lambda s, w, p: run_composed(s, w, p, nodes_with_late_master)))
     outcome = execute(spec, show_progress=False)
     assert outcome.complete, outcome.reason

@@ -41,7 +41,7 @@ def test_a_user_class_runs_in_place_of_ours_and_the_bag_names_it(tmp_path: Path)
     direct = ckdrive.run("step", bag=tmp_path / "direct.mcap", check=True)
     user = ckdrive.run("step", executor="composed", nodes={"master": SameMaster}, bag=tmp_path / "user.mcap",
                        check=True)
-    assert user.complete and user.steps == direct.steps == 500
+    assert user.complete and user.steps == direct.steps == user.n_steps
     for name in ("carriage_m", "scale_m", "reference_m", "master_mesh_force_N", "slave_mesh_force_N"):
         assert np.array_equal(getattr(user.analysis.signals, name), getattr(direct.analysis.signals, name)), name
     recorded = read_bag(user.bag_path).metadata["ckdrive"]
@@ -57,7 +57,7 @@ def test_a_user_node_that_raises_stops_the_run_naming_it(tmp_path: Path):
     status = read_bag(bag).metadata["run_status"]
     assert status["complete"] == "false" and "BrokenMaster" in status["reason"]
     result = ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster})
-    assert not result.complete and result.steps < 500 and result.bag_path is None
+    assert not result.complete and result.steps < result.n_steps and result.bag_path is None
     assert "ZeroDivisionError" in result.reason
 
 
