@@ -12,8 +12,11 @@ import ckdrive
 from ck_analysis import metrics as m
 from ck_analysis.bag import read_bag
 from ck_analysis.signals import run_params
-from ck_contract.errors import ParameterError, ScenarioError
-from ck_contract.scenarios import SCENARIO_NAMES
+from ck_contract.errors import ParameterError
+from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
+
+STEP_STEPS = round(builtin_scenario("step")["duration_s"] * 1000)
+"""Steps of the step scenario at the default 1 kHz."""
 
 
 def _run_dirs() -> set[str]:
@@ -23,9 +26,9 @@ def _run_dirs() -> set[str]:
 def test_a_run_without_a_bag_is_analysed_and_leaves_no_file():
     before = _run_dirs()
     result = ckdrive.run("step")
-    assert result.complete and result.reason == "" and result.steps == result.n_steps == 500
+    assert result.complete and result.reason == "" and result.steps == result.n_steps == STEP_STEPS
     assert result.bag_path is None and result.metrics["bag"] == ""
-    assert result.sim_s == pytest.approx(0.5) and result.real_time_factor > 0
+    assert result.sim_s == pytest.approx(STEP_STEPS * 1e-3) and result.real_time_factor > 0
     assert _run_dirs() <= before  # its temporary folder is gone
     error_um = np.max(np.abs(result.analysis.positioning_error_m)) * m.UM_PER_M
     assert result.analysis.metric("tracking.max_abs_error_um") == error_um
@@ -45,7 +48,7 @@ def test_overrides_and_parameter_files_reach_the_run(tmp_path: Path):
 
 
 def test_a_run_that_trips_returns_incomplete_or_raises_with_check(tmp_path: Path):
-    trip = {"protection.following_error_limit_m": 1e-5}
+    trip = {"protection.following_error_limit_m": 1e-6}  # 1 µm: the interpolated step trips mid-move
     result = ckdrive.run("step", overrides=trip)
     assert not result.complete and 0 < result.steps < 500 and "following-error trip" in result.reason
     assert any("incomplete" in note for note in result.metrics["notes"])
@@ -57,7 +60,7 @@ def test_a_run_that_trips_returns_incomplete_or_raises_with_check(tmp_path: Path
 @pytest.mark.parametrize(("kwargs", "error", "message"), [
     ({"drive": "triple"}, ParameterError, "drive 'triple'; allowed: dual, single"),
     ({"overrides": {"master.position_gain_per_s": -1.0}}, ParameterError, "master.position_gain_per_s"),
-    ({"scenario": "nope"}, ScenarioError, "nope"),
+    ({"scenario": "nope"}, ParameterError, "nope"),
 ])
 def test_bad_input_raises_naming_it_and_records_nothing(tmp_path: Path, kwargs, error, message):
     with pytest.raises(error, match=message):

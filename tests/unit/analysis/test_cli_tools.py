@@ -13,6 +13,10 @@ import pytest
 
 import ckdrive
 from ck_analysis.cli import _parser
+from ck_contract.scenarios import builtin_scenario
+
+STEP_STEPS = round(builtin_scenario("step")["duration_s"] * 1000)
+"""Steps of the step scenario at the default 1 kHz."""
 
 CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
 
@@ -79,7 +83,7 @@ def test_export_parquet_and_csv(bags: tuple[Path, Path], tmp_path: Path):
     done = ckdrive_cli("export", bags[0], "--format", "parquet", "--out", out, "--topics", "plant/joint_states")
     assert done.returncode == 0, done.stderr
     table = pq.read_table(out)
-    assert table.num_rows == 500 and "plant/joint_states/carriage/position_m" in table.column_names
+    assert table.num_rows == STEP_STEPS and "plant/joint_states/carriage/position_m" in table.column_names
     assert not any(name.startswith("master/") for name in table.column_names)
     copy = tmp_path / "single.mcap"
     copy.write_bytes(bags[1].read_bytes())
@@ -104,7 +108,8 @@ def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], 
 
 
 def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
-    args = ("bench", "--repeats", "1", "--rates", "1000", "--duration", "0.05", "--executors", "direct",
+    args = ("bench", "--sections", "executors", "--realtime-priorities", "", "--repeats", "1", "--rates", "1000",
+            "--duration", "0.05", "--executors", "direct",
             "--json", tmp_path / "b.json")
     done = ckdrive_cli(*args)
     assert done.returncode == 0, done.stderr

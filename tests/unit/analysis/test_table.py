@@ -14,6 +14,10 @@ import ckdrive
 from ck_analysis.bag import read_bag
 from ck_analysis.table import bag_table
 from ck_contract.errors import BagError
+from ck_contract.scenarios import builtin_scenario
+
+STEP_STEPS = round(builtin_scenario("step")["duration_s"] * 1000)
+"""Steps of the step scenario at the default 1 kHz."""
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +31,8 @@ def test_one_row_per_step_and_every_value_as_the_signals_read_it(bag: Path):
     analysis = ckdrive.analyze(bag)
     table = analysis.table()
     s = analysis.signals
-    assert table.rows == s.steps == 500
-    assert np.array_equal(table.columns["step"], np.arange(500))
+    assert table.rows == s.steps == STEP_STEPS
+    assert np.array_equal(table.columns["step"], np.arange(STEP_STEPS))
     assert np.array_equal(table.columns["time_s"], s.time_s)
     assert np.array_equal(table.columns["plant/joint_states/carriage/position_m"], s.carriage_m)
     assert np.array_equal(table.columns["plant/joint_states/master_motor/position_rad"], s.master_angle_rad)
@@ -72,7 +76,7 @@ def test_a_step_a_topic_did_not_record_is_nan(bag: Path):
                               velocity=ref.velocity[:100], effort=ref.effort[:100])
     table = bag_table(dataclasses.replace(data, topics={**data.topics, key: cut}))
     full = bag_table(data)
-    assert table.rows == full.rows == 500
+    assert table.rows == full.rows == STEP_STEPS
     column = "master/reference/carriage_reference/position_m"
     assert np.array_equal(table.columns[column][:100], full.columns[column][:100])
     assert np.isnan(table.columns[column][100:]).all()
