@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 import websockets
-from helpers import CKDRIVE, launched, messages_by_topic
+from helpers import CKDRIVE, launched, messages_by_topic, run_env
 
 from ck_contract import cdr, pacing
 from ck_contract import topics as t
@@ -90,7 +90,7 @@ def test_a_viewer_sees_every_topic_live_and_changes_nothing_in_the_bag(tmp_path:
 
     alone = tmp_path / "alone.mcap"
     done = subprocess.run([CKDRIVE, "run", "step", "--executor", executor, "--bag", str(alone), "--no-progress", *pace],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=120, env=run_env())
     assert done.returncode == 0, done.stderr
     # Every recorded topic holds the same bytes at the same log times; the pacing reports hold
     # wall-clock measurements of each run, so only their number is the same.

@@ -65,8 +65,8 @@ def test_a_subscriber_gets_every_message_of_the_chosen_topics_in_order(
             player.kill()
             player.communicate()
     assert player.returncode == 0, err
-    assert "played 1500 messages" in out
     recorded = messages_by_topic(bag)
+    assert f"played {sum(len(recorded[topic]) for topic in CHOSEN)} messages" in out
     for topic in CHOSEN:
         assert received[topic] == [data for _, data in recorded[topic]], topic
 
