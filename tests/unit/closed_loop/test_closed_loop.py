@@ -30,7 +30,10 @@ def reversal_dual() -> Capture:
 
 @pytest.fixture(scope="module")
 def reversal_single() -> Capture:
-    return run("reversal_disturbance", drive="single")
+    """The paper's one-motor PID baseline (``single_pid``): the axis that shows backlash. The
+    industrial one-motor cascade (``single``) hunts in the gap in this scenario and its
+    unstable-loop protection stops it (docs/results.md)."""
+    return run("reversal_disturbance", drive="single_pid")
 
 
 def test_dual_drive_tracks_a_position_step(step_dual: Capture) -> None:
