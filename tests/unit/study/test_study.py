@@ -19,12 +19,12 @@ from ck_analysis.study.spec import load_spec, plan
 from ck_analysis.study.worker import TIMING_COLUMNS, metric_columns
 
 CKDRIVE = str(Path(sys.executable).parent / "ckdrive")
-# Six short runs: three trip on a following-error limit below the 0.1 mm step, three complete.
+# Six short runs: three trip on a 1 µm following-error limit during the 0.1 mm step, three complete.
 SPEC = """
 scenarios: [step]
 drives: [dual]
 parameters:
-  protection.following_error_limit_m: {values: [0.005, 2.0e-5]}
+  protection.following_error_limit_m: {values: [0.005, 1.0e-6]}
   carriage.mass_kg: {values: [9000, 10000, 11000]}
 metrics: [tracking.max_abs_error_um, tracking.in_position_time_ms]
 """
@@ -69,7 +69,7 @@ def test_each_run_is_a_row_from_its_own_bag(with_bags: Path) -> None:
         result = analyze_bag(row["bag"])
         assert {k: row[k] for k in metric_columns(result)} == metric_columns(result)
         assert row["steps"] == result["steps"]
-    tripped = [r for r in rows if r["protection.following_error_limit_m"] == 2e-5]
+    tripped = [r for r in rows if r["protection.following_error_limit_m"] == 1e-6]
     assert tripped and all(not r["complete"] and "following-error trip" in r["reason"] for r in tripped)
     assert all(r["steps"] < 500 and r["tracking.max_abs_error_um"] > 0 for r in tripped)  # analysed up to the trip
     assert all(r["complete"] and r["reason"] == "" for r in rows if r not in tripped)
@@ -151,7 +151,7 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
     finally:
         study.kill()
         study.wait()
-    assert study.returncode == 130 and stderr.strip().splitlines()[-1] == "error: interrupted"
+    assert study.returncode == 1 and stderr.strip().splitlines()[-1] == "error: interrupted by SIGINT"
     kept = _rows(out)
     assert len(kept) < runs and all(r["complete"] and r["reason"] == "" for r in kept)
     resumed = _study(str(spec), "--out", str(out))
