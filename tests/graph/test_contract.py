@@ -5,6 +5,7 @@ holds the torques it computed."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import rclpy
@@ -70,25 +71,33 @@ class HoldPositionMaster:
         self.reference_pub.publish(reference)
 
 
-def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -> None:
-    bag = tmp_path / "outside.mcap"
-    with launched(bag, "step", extra=("--external", "master")) as launcher:
+def run_with_outside_master(bag: Path, make_master: Callable[[Context], HoldPositionMaster],
+                            *extra: str) -> tuple[int, str, HoldPositionMaster]:
+    """``step`` with the master ``make_master(context)`` builds in place of ours, spun in this process
+    in the domain the launcher prints; returns the launcher's exit code, its output, and the master."""
+    with launched(bag, "step", extra=("--external", "master", *extra)) as launcher:
         context = Context()
         rclpy.init(context=context, domain_id=printed_domain(launcher))
         try:
-            master = HoldPositionMaster(context)
+            master = make_master(context)
             executor = SingleThreadedExecutor(context=context)
             executor.add_node(master.node)
             deadline = time.monotonic() + 120.0
             while launcher.poll() is None and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
+                executor.spin_once(timeout_sec=0.01)
                 master.announce_when_matched()
             executor.shutdown()
             master.node.destroy_node()
         finally:
             rclpy.try_shutdown(context=context)
         out, err = launcher.communicate(timeout=30)
-        assert launcher.returncode == 0, out + err
+    return launcher.returncode, out + err, master
+
+
+def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -> None:
+    bag = tmp_path / "outside.mcap"
+    code, output, master = run_with_outside_master(bag, HoldPositionMaster)
+    assert code == 0, output
     status = run_status(bag)
     assert status["complete"] == "true"
     assert len(master.torques_Nm) == int(status["n_steps"])

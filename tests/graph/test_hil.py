@@ -8,12 +8,10 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import rclpy
-from helpers import launched, messages_by_topic, printed_domain, run_status
+from helpers import messages_by_topic, run_status
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
-from test_contract import HoldPositionMaster
+from test_contract import HoldPositionMaster, run_with_outside_master
 
 from ck_contract import pacing
 
@@ -36,45 +34,26 @@ class LateMaster(HoldPositionMaster):
         super().on_state(msg)
 
 
-def run_with_outside_master(bag: Path, late: bool, *extra: str) -> tuple[int, str]:
-    """``step`` with the outside master in place of ours; returns the launcher's exit code and stderr."""
-    with launched(bag, "step", extra=("--external", "master", *extra)) as launcher:
-        context = Context()
-        rclpy.init(context=context, domain_id=printed_domain(launcher))
-        try:
-            master = LateMaster(context, late)
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(master.node)
-            deadline = time.monotonic() + 120.0
-            while launcher.poll() is None and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.01)
-                master.announce_when_matched()
-            executor.shutdown()
-            master.node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=context)
-        _out, err = launcher.communicate(timeout=30)
-    return launcher.returncode, err
-
-
 def model_topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     return {k: v for k, v in messages_by_topic(path).items() if not k.endswith(("pacing", "parameter_changes"))}
 
 
 def test_a_late_outside_master_keeps_the_lockstep_exact_with_wait_and_real_time_with_hold(tmp_path: Path) -> None:
     exact = tmp_path / "exact.mcap"
-    code, err = run_with_outside_master(exact, late=False)
+    code, err, _ = run_with_outside_master(exact, lambda c: LateMaster(c, late=False))
     assert code == 0, err
 
     waited = tmp_path / "wait.mcap"
-    code, err = run_with_outside_master(waited, True, "--pace", "1", "--set", "lockstep.on_deadline_miss=wait")
+    code, err, _ = run_with_outside_master(waited, lambda c: LateMaster(c, late=True), "--pace", "1",
+                                           "--set", "lockstep.on_deadline_miss=wait")
     assert code == 0, err
     status = run_status(waited)
     assert status["complete"] == "true" and int(status["pacing_deadline_misses"]) >= 2, status
     assert model_topics(waited) == model_topics(exact)
 
     held = tmp_path / "hold.mcap"
-    code, err = run_with_outside_master(held, True, "--pace", "1", "--set", "lockstep.on_deadline_miss=hold")
+    code, err, _ = run_with_outside_master(held, lambda c: LateMaster(c, late=True), "--pace", "1",
+                                           "--set", "lockstep.on_deadline_miss=hold")
     assert code == 0, err
     status = run_status(held)
     assert status["complete"] == "true", status
