@@ -295,8 +295,10 @@ def reported_error(log_path: Path) -> str:
 
 
 def last_error_line(log_path: Path) -> str:
-    """The node's own last 'error:' line; else its last line (an uncaught exception's), if any."""
-    return reported_error(log_path) or next((line for line in reversed(_log_lines(log_path)) if line), "")
+    """The node's own last 'error:' line; else its last line that is not an rclpy INFO log (an
+    uncaught exception's), if any."""
+    return reported_error(log_path) or next(
+        (line for line in reversed(_log_lines(log_path)) if line and not line.startswith("[INFO]")), "")
 
 
 def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float) -> str:
@@ -347,7 +349,8 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                     continue
                 own = last_error_line(logs[role])
                 culprit = first_missing_node(recorder)
-                if culprit not in (None, role) and (culprit not in children or children[culprit].poll() is None):
+                if code is None and culprit not in (None, role) and (
+                        culprit not in children or children[culprit].poll() is None):
                     # The reporter waited for a node that stopped publishing: name that node first.
                     raise NodeFailure(culprit, f"its output went missing first (recorded: "
                                                f"{recorder.quiet_topics()}); node {role!r} reported: {own}")
