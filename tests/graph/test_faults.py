@@ -83,11 +83,17 @@ def test_a_stopped_node_is_named_first_and_found_within_5_s(tmp_path: Path) -> N
         os.kill(pid, signal.SIGSTOP)
         stopped_at = time.monotonic()
         try:
+            # The launcher ends the other nodes as soon as it has found the stopped one: the first of
+            # them to go marks the detection (the bag is closed and the launcher exits after that).
+            others = [p for p in kids if p != pid]
+            while all(alive(p) for p in others) and time.monotonic() - stopped_at < 30.0:
+                time.sleep(0.02)
+            found_s = time.monotonic() - stopped_at
             _out, err = launcher.communicate(timeout=30.0)
         finally:
             with contextlib.suppress(ProcessLookupError):  # gone once the run has stopped it
                 os.kill(pid, signal.SIGCONT)
-        assert time.monotonic() - stopped_at < 5.0, "the stopped node was found within 5 s"
+        assert found_s < 5.0, f"the stopped node was found within 5 s (took {found_s:.2f} s)"
     assert launcher.returncode == 1, err
     assert err.startswith(f"error: run failed: node 'master' failed: process {pid} is stopped"), err
     assert err.count("\n") == 1, err
