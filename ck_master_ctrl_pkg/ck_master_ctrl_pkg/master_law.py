@@ -15,7 +15,10 @@ At each control step ``k`` (period ``T``), with ``r`` the pitch radius and ``i``
   filter ``Q`` and delay), so the observer compensates what the feedforward does not;
 - standstill: while the reference rests (``v_ref = a_ref = 0``, ``x_ref`` unchanged from the last
   step) and ``|e| <= master.rest_window_m``, the compensation is held at its value when the rest
-  began and the integral runs at ``master.rest_integral_factor`` of its rate. Against the guide
+  began and the integral runs at ``master.rest_integral_factor`` of its rate. The rest begins
+  ``master.rest_delay_s`` after the reference arrived (default 0: the next step, so the value held is
+  the one of the motion; later, it would hold part of the feedforward's fall at the stop, which the
+  observer's image ``d_ff`` follows only through ``Q``). Against the guide
   friction's steep low-speed branch a live observer and a full integrator hunt (a stick-slip limit
   cycle, Armstrong-Hélouvry & Amin 1996); holding both is the standstill rule of industrial drives;
 - output: ``tau = clip(tau_pi + tau_acc + tau_fr + tau_dob, -T_max, T_max)``, ``T_max = motor.torque_limit_Nm``;

@@ -11,23 +11,15 @@ import pytest
 from ck_analysis import standstill as st
 from ck_analysis.analyze import HOLD_BOUND_M, analyze_bag
 from ck_contract.params import load
-from ck_contract.scenarios import builtin_scenario, iso230_2_cycle, iso230_2_targets_m
+from ck_contract.scenarios import iso230_2_targets_m
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
 from ck_plant_pkg.sensors import ScaleError
 
 
-def _record(tmp: Path, name: str, scenario: dict | None = None, **overrides) -> dict:
+def _record(tmp: Path, name: str) -> dict:
     bag = tmp / f"{name}.mcap"
-    if scenario is None:
-        spec = prepare(name, bag_path=bag, overrides=overrides)
-    else:
-        path = tmp / f"{name}.json"
-        import json
-
-        path.write_text(json.dumps(scenario), encoding="utf-8")
-        spec = prepare(name, scenario_file=str(path), bag_path=bag, overrides=overrides)
-    assert execute(spec, show_progress=False).complete
+    assert execute(prepare(name, bag_path=bag), show_progress=False).complete
     return analyze_bag(bag)
 
 
@@ -36,18 +28,16 @@ def step(tmp_path_factory) -> dict:
     return _record(tmp_path_factory.mktemp("step"), "step")
 
 
-SHORT_ISO_TARGETS_M = iso230_2_targets_m()[:3]
+@pytest.fixture(scope="module")
+def iso(tmp_path_factory) -> dict:
+    """The built-in ISO 230-2 cycle: 11 targets over 2 m, 5 runs each way, 120 dwells after 12 m/min
+    rapids, with the scale as it is (grade, interpolation error, noise)."""
+    return _record(tmp_path_factory.mktemp("iso"), "iso230_2")
 
 
 @pytest.fixture(scope="module")
-def short_iso(tmp_path_factory) -> dict:
-    """The ISO 230-2 cycle over its first three targets, two runs (the fewest ISO 230-2 reads):
-    twelve dwells after rapids, with the scale as it is (grade, interpolation error, noise)."""
-    spec, measurements, duration_s = iso230_2_cycle(SHORT_ISO_TARGETS_M, runs=2)
-    scenario = {**builtin_scenario("iso230_2"), "name": "short_iso", "trajectory": spec, "duration_s": duration_s}
-    scenario["analysis"] = {"groups": ["iso230_2", "preload"],
-                            "iso230_2": {"targets_m": SHORT_ISO_TARGETS_M, "measurements": measurements}}
-    return _record(tmp_path_factory.mktemp("iso"), "short_iso", scenario)
+def accuracy(tmp_path_factory) -> dict:
+    return _record(tmp_path_factory.mktemp("accuracy"), "accuracy_10s")
 
 
 def test_step_holds_within_half_a_micrometre_after_in_position(step: dict) -> None:
@@ -62,13 +52,16 @@ def test_step_settles_into_the_two_percent_band(step: dict) -> None:
     assert 0.0 < step["tracking"]["settling_time_ms"] < 500.0
 
 
-def test_iso_dwells_hold_within_half_a_micrometre(short_iso: dict) -> None:
-    hold = short_iso["hold"]
-    assert hold["dwells"] >= 6
+@pytest.mark.parametrize("fixture", ["iso", "accuracy"])
+def test_every_dwell_holds_within_half_a_micrometre(fixture: str, request) -> None:
+    hold = request.getfixturevalue(fixture)["hold"]
+    print(f"{fixture}: {hold['dwells']:.0f} dwells, worst {hold['max_deviation_um']:.3f} µm")
+    assert hold["dwells"] >= (120 if fixture == "iso" else 1)
     assert hold["max_deviation_um"] <= HOLD_BOUND_M * 1e6
+    assert hold["dwells_beyond_bound"] == 0.0
 
 
-def test_iso_accuracy_is_the_scales_error_at_the_targets(short_iso: dict) -> None:
+def test_iso_accuracy_is_the_scales_error_at_the_targets(iso: dict) -> None:
     # The loop holds the scale's reading at each target, so the carriage is off by minus the
     # scale's own error there: A spans the range of that error over the targets (µm, a real
     # machine's range), plus what the dwells and the noise scatter (R, sub-µm at a constant
@@ -76,18 +69,18 @@ def test_iso_accuracy_is_the_scales_error_at_the_targets(short_iso: dict) -> Non
     p = load()
     scale = ScaleError(p["scale.accuracy_grade_m"], p["scale.signal_period_m"], p["scale.interpolation_error_m"],
                        0.0, p["plant.seed"], p["thermal.reference_position_m"])
-    errors_um = np.array([scale.grade_m(x) + scale.interpolation_m(x) for x in SHORT_ISO_TARGETS_M]) * 1e6
-    iso = short_iso["iso230_2"]
-    print(f"short ISO cycle: A {iso['accuracy_A_um']:.3f} µm, R {iso['repeatability_R_um']:.3f} µm, "
+    errors_um = np.array([scale.grade_m(x) + scale.interpolation_m(x) for x in iso230_2_targets_m()]) * 1e6
+    result = iso["iso230_2"]
+    print(f"ISO cycle: A {result['accuracy_A_um']:.3f} µm, R {result['repeatability_R_um']:.3f} µm, "
           f"scale error at the targets {np.round(errors_um, 3)} µm")
-    assert iso["accuracy_A_um"] >= 1.0
+    assert result["accuracy_A_um"] >= 1.0
     # A = max(mean + 2s) - min(mean - 2s): the range of the mean deviations plus at most R (R = 4 s_max);
     # 0.5 µm for the hold (the bound of the dwells) and the interpolation error's slope.
-    assert np.ptp(errors_um) - 0.5 <= iso["accuracy_A_um"] <= np.ptp(errors_um) + iso["repeatability_R_um"] + 0.5
-    assert iso["repeatability_R_um"] < iso["accuracy_A_um"]
+    assert np.ptp(errors_um) - 0.5 <= result["accuracy_A_um"] <= np.ptp(errors_um) + result["repeatability_R_um"] + 0.5
+    assert result["repeatability_R_um"] < result["accuracy_A_um"]
 
 
-@pytest.mark.parametrize("fixture", ["step", "short_iso"])
+@pytest.mark.parametrize("fixture", ["step", "iso", "accuracy"])
 def test_both_flanks_stay_loaded_above_the_margin(fixture: str, request) -> None:
     contact = request.getfixturevalue(fixture)["contact"]
     assert contact["master_min_kN"] >= contact["margin_kN"]

@@ -88,7 +88,7 @@
       reversal_pulse_m_s: 0.0     # speed-setpoint pulse at a reversal (SINUMERIK MD32520 class), set by the reversal test
       reversal_pulse_time_s: 0.008  # decay time of the pulse (SINUMERIK 840C guidance: start at 8 ms, REF §5)
       rest_window_m: 1.0e-5       # standstill rule applies within the in-position window (SINUMERIK MD36010 default 0.01 mm)
-      rest_delay_s: 0.01          # the standstill rule starts once the reference has rested this long (the stop transient of the observer first)
+      rest_delay_s: 0.0           # the standstill rule starts once the reference has rested this long; 0: the step after it arrives, holding the compensation as it was while moving (a delay holds part of the feedforward's fall, which the observer's image of it has not yet followed: 10 ms gave 0.58 um in the ISO hold)
       rest_integral_factor: 1.0   # speed-integrator rate at standstill (Heidenhain: reduce the standstill integral factor, REF §5)
     slave:
       force_gain: 0.266           # force-loop gain, N per N error scaled to torque (ckdrive design tuner: largest keeping the closed force loop <= -3 dB from 50 Hz up and GM >= 12 dB, PM >= 45 deg at the force input; the 12 dB binds)
