@@ -11,8 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ck_analysis.design.loops import loop_transfer
+from ck_analysis.design.margins import margins_grid
 from ck_contract.derived import derive
-from ck_contract.params import read_params_file
+from ck_contract.params import load, read_params_file
 from ck_contract.scenarios import ACCEL_M_S2, JERK_M_S3, RAPID_M_S
 from ck_master_ctrl_pkg.torque_monitor import UnstableLoopTrip
 
@@ -53,6 +55,26 @@ def test_standstill_limit_cycle_of_the_papers_law_is_gone(step_dual: Capture) ->
     paper_um = np.ptp(paper.scale_m[hold]) * 1e6
     print(f"scale peak-to-peak at standstill: {ours_um:.2f} µm commissioned, {paper_um:.2f} µm the paper's law")
     assert ours_um <= 1.0 < 3.0 < paper_um
+
+
+def test_the_tuning_that_meets_the_torque_break_hunts_at_standstill(step_dual: Capture) -> None:
+    """The trade the design report names: the margins-first gains (docs/margins_first.yaml, the
+    tuner's MARGINS_FIRST) keep 12 dB / 45° at the torque command, which the defaults do not, and
+    with their slower speed loop the axis no longer holds still after the step."""
+    docs = Path(__file__).parents[3] / "docs"
+    margins_first = read_params_file(docs / "margins_first.yaml")
+    defaults = load()
+    torque = {name: margins_grid(loop_transfer({**defaults, **p}, "torque"))
+              for name, p in (("defaults", {}), ("margins first", margins_first))}
+    assert torque["margins first"].gain_margin_dB >= 12.0 and torque["margins first"].phase_margin_deg >= 44.9
+    assert torque["defaults"].gain_margin_dB < 12.0
+    slow = run("step", margins_first)
+    hold = slice(-300, None)  # the last 0.3 s of the 0.41 s hold
+    ours_um = np.ptp(step_dual.scale_m[hold]) * 1e6
+    slow_um = np.ptp(slow.scale_m[hold]) * 1e6
+    print(f"torque-command break: defaults {torque['defaults']}, margins first {torque['margins first']}; "
+          f"scale peak-to-peak at standstill {ours_um:.2f} µm (defaults), {slow_um:.2f} µm (margins first)")
+    assert ours_um <= 1.0 < 2.0 < slow_um
 
 
 def test_dual_drive_holds_the_preload_within_5_percent_at_steady_state(step_dual: Capture) -> None:

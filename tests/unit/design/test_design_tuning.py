@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,7 +14,7 @@ from ck_analysis.design.margins import response
 from ck_analysis.design.report import TUNED_DIGITS
 from ck_analysis.design.stiffness_modes import modes
 from ck_contract.derived import derive
-from ck_contract.params import load
+from ck_contract.params import load, read_params_file
 
 TARGETS = tuning.TuningTargets()
 ROUNDING = 0.5 * 10.0 ** (1 - TUNED_DIGITS)  # largest relative change of rounding to the file's digits
@@ -73,3 +74,27 @@ def test_the_file_speed_crossover_is_the_fixed_target_beyond_the_margin_bound(pa
 def test_parameter_file_holds_the_one_motor_tuner_output(params) -> None:
     for name, value in tuning.single_gains(params, TARGETS).items():
         assert float(params[name]) == pytest.approx(value, rel=ROUNDING), name
+
+
+@pytest.fixture(scope="module")
+def margins_first(params):
+    """The defaults with docs/margins_first.yaml over them."""
+    return {**params, **read_params_file(Path(__file__).parents[3] / "docs" / "margins_first.yaml")}
+
+
+@pytest.mark.parametrize("step", [_file_speed_gains, tuning.force_gains, tuning.position_gain])
+def test_margins_first_file_holds_the_tuner_output(margins_first, step) -> None:
+    for name, value in step(margins_first, tuning.MARGINS_FIRST).items():
+        assert float(margins_first[name]) == pytest.approx(value, rel=ROUNDING), name
+
+
+def test_margins_first_speed_crossover_is_the_largest_meeting_every_break(margins_first) -> None:
+    """Its speed crossover is the root of the margin search with the torque break among the bounds:
+    the margins' excess changes sign across it (a 2 % step either way), and it is under half the
+    defaults' fixed fraction."""
+    t = tuning.MARGINS_FIRST
+    fraction = tuning.speed_crossover_fraction_of(margins_first)
+    excess = {f: tuning.margin_excess({**margins_first, **tuning.cascade_gains(margins_first, f, t)}, t)
+              for f in (0.98 * fraction, 1.02 * fraction)}
+    assert excess[0.98 * fraction] > 0.0 > excess[1.02 * fraction]
+    assert fraction < 0.5 * TARGETS.speed_crossover_fraction

@@ -139,8 +139,9 @@ def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any] | None) -> str
                  f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer integral time) "
                  f"and {_f(notch['gain_margin_dB'], '.1f')} dB, so no filter is built")
     return text + (f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "
-                   "±0.5 µm standstill needs it (meeting 12 dB / 45° here puts it at about 0.12 x first mode and "
-                   "halves Kp, and the step then holds only to 3.7 µm)")
+                   "±0.5 µm standstill needs it: the tuning that meets this break too (MARGINS_FIRST, "
+                   "docs/margins_first.yaml) takes it and Kp to under half, and the axis then "
+                   "hunts at rest (ckdrive run step --params docs/margins_first.yaml)")
 
 
 def _break_margins(loops: Mapping[str, Mapping[str, Any]],

@@ -89,6 +89,12 @@ class TuningTargets:
     # share fades in a quarter of the position loop's speed, so the play stays out of the loop's crossover
 
 
+MARGINS_FIRST = TuningTargets(speed_crossover_fraction=None, fraction_breaks=("scale", "torque"))
+"""The tuning that puts every break's margins first: the speed-crossover fraction solved for the
+largest one that also keeps 12 dB / 45° at the torque command (docs/margins_first.yaml holds its
+gains; the drive then loses its standstill, docs/results.md)."""
+
+
 def _lever_m_per_rad(p: Params) -> float:
     return derive(p).pitch_radius_m / float(p["reducer.ratio"])
 
