@@ -72,7 +72,7 @@ class MasterStage:
         if compensation is None:
             followed = ref
         else:
-            followed = compensation.shifted(ref, compensation.filtered_C(bed_temperature_C))
+            followed = compensation.shifted(ref, compensation.applied_C(ref, bed_temperature_C))
         error_m = followed.position_m - scale_position_m
         if abs(error_m) > self._limit_m:
             raise FollowingErrorTrip(

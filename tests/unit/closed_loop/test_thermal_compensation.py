@@ -7,8 +7,9 @@ is left is what the thermometer's lag has not seen yet: for a ramp ``r t`` throu
 lag, ``dT - T_m = r tau (1 - exp(-t / tau))``.
 
 The offset moves the carriage at ``alpha (x - x0) r`` (19 µm/s here, a warming far faster than a
-real bed's, to keep the run short): it creeps by stick-slip, jumps of about ±1 µm every 0.2 s (the
-law feeds forward the programmed velocity, zero, not the offset's). So the errors are compared as
+real bed's, to keep the run short), in steps of ``master.thermal_rest_step_m`` (0.25 µm, every
+13 ms at this rate) while the reference rests: it creeps by stick-slip, jumps of about ±1 µm every
+0.2 s (the law feeds forward the programmed velocity, zero, not the offset's). So the errors are compared as
 means over 0.3 s, more than one such cycle, with a tolerance of 10 % + 0.3 µm, which also holds
 the following error of the offset's rate, ``alpha (x - x0) r / K_p`` = 0.28 µm.
 
@@ -20,10 +21,14 @@ on its own (its closed form) below.
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+from ck_contract.params import load
 
 from .capture import Capture, run
 
@@ -89,7 +94,6 @@ def test_compensation_is_zero_where_the_scale_is_fixed() -> None:
 
 
 def test_the_smoothing_filter_is_a_first_order_lag_of_its_time_constant() -> None:
-    from ck_contract.params import load
     from ck_master_ctrl_pkg.thermal_compensation import ThermalCompensation
 
     p = load(overrides={"master.thermal_filter_time_s": 0.5})
@@ -99,3 +103,38 @@ def test_the_smoothing_filter_is_a_first_order_lag_of_its_time_constant() -> Non
     assert values[-1] == pytest.approx(20.0 + (1 - math.exp(-1.0)), rel=1e-9)
     raw = ThermalCompensation(load(overrides={"master.thermal_filter_time_s": 0.0}))
     assert [raw.filtered_C(v) for v in (20.0, 21.5, 19.0)] == [20.0, 21.5, 19.0]
+
+
+def _drifting_iso_hold(tmp_path: Path, rest_step_m: float) -> dict:
+    """``hold`` of the ISO 230-2 cycle over its last three targets (1.6-2.0 m, where the offset
+    moves fastest), one run, the bed drifting at the rate of the 2 K-in-301 s option, compensated."""
+    from ck_analysis.analyze import analyze_bag
+    from ck_contract.scenarios import builtin_scenario, iso230_2_cycle, iso230_2_targets_m
+    from ck_drive.run_spec import prepare
+    from ck_drive.runner import execute
+
+    spec, _, duration_s = iso230_2_cycle(iso230_2_targets_m()[-3:], runs=1)
+    scenario = {**builtin_scenario("iso230_2"), "name": "drifting_dwells", "trajectory": spec,
+                "duration_s": duration_s, "analysis": {"groups": []},
+                "overrides": {"thermal.temperature_rise_K": 2.0 * duration_s / 301.0,
+                              "thermal.rise_time_s": duration_s}}
+    path = tmp_path / f"drift_{rest_step_m:g}.json"
+    path.write_text(json.dumps(scenario), encoding="utf-8")
+    bag = tmp_path / f"drift_{rest_step_m:g}.mcap"
+    overrides = {"master.thermal_compensation": True, "master.thermal_rest_step_m": rest_step_m}
+    assert execute(prepare(scenario_file=str(path), bag_path=bag, overrides=overrides), show_progress=False).complete
+    return analyze_bag(bag)["hold"]
+
+
+def test_the_compensation_changes_in_steps_at_rest_so_the_axis_holds_still(tmp_path: Path) -> None:
+    """Followed continuously at rest, the drifting offset makes the carriage creep by stick-slip
+    and dwells read beyond ±0.5 µm; changed in steps of ``master.thermal_rest_step_m`` (the default)
+    while the reference rests, every dwell holds."""
+    default_step_m = float(load()["master.thermal_rest_step_m"])
+    stepped, continuous = (_drifting_iso_hold(tmp_path, step) for step in (default_step_m, 0.0))
+    print(f"hold with the offset in {default_step_m * 1e6:g} µm steps at rest: {stepped['max_deviation_um']:.3f} µm; "
+          f"followed continuously: {continuous['max_deviation_um']:.3f} µm "
+          f"({continuous['dwells_beyond_bound']:.0f} of {continuous['dwells']:.0f} dwells beyond)")
+    assert stepped["dwells"] == continuous["dwells"] >= 6
+    assert stepped["dwells_beyond_bound"] == 0.0
+    assert continuous["dwells_beyond_bound"] >= 2.0

@@ -20,6 +20,7 @@ from ck_contract.errors import BagError, ScenarioError
 from ck_contract.params import RENAMED, SCHEMA, Params, default_values, parse_params_text, validate
 from ck_contract.timebase import period_ns
 from ck_master_ctrl_pkg.thermal_compensation import ThermalCompensation
+from ck_master_ctrl_pkg.trajectory import RefSample
 
 if TYPE_CHECKING:
     from ck_analysis.bag import BagData
@@ -172,7 +173,8 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
 def followed_reference_m(signals: RunSignals, params: Params) -> np.ndarray:
     """The reference the servo followed (m): the programmed one, shifted by the temperature
     compensation the master applied from the recorded bed temperature (smoothed by the same filter,
-    from the first recorded step on) when ``master.thermal_compensation`` is on
+    from the first recorded step on, and changed in steps of ``master.thermal_rest_step_m`` while
+    the reference rests) when ``master.thermal_compensation`` is on
     (:mod:`ck_master_ctrl_pkg.thermal_compensation`).
 
     Raises :class:`BagError` when the run compensated but the bag has no bed temperature.
@@ -183,8 +185,11 @@ def followed_reference_m(signals: RunSignals, params: Params) -> np.ndarray:
     if signals.bed_temperature_C is None:
         raise BagError(f"the run compensated the temperature but the bag has no {t.BED_TEMPERATURE!r} topic")
     compensation = ThermalCompensation(params)
-    smoothed_C = np.array([compensation.filtered_C(value) for value in np.asarray(signals.bed_temperature_C).tolist()])
-    return reference_m + compensation.offset_m(reference_m, smoothed_C)
+    rows = zip(reference_m.tolist(), np.asarray(signals.reference_velocity_m_s).tolist(),
+               np.asarray(signals.reference_accel_m_s2).tolist(), np.asarray(signals.bed_temperature_C).tolist(),
+               strict=True)
+    applied_C = np.array([compensation.applied_C(RefSample(x, v, a), reading) for x, v, a, reading in rows])
+    return reference_m + compensation.offset_m(reference_m, applied_C)
 
 
 def _record(bag: BagData, record: str, key: str) -> str:

@@ -59,6 +59,7 @@ NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
         "protection.oscillation_window_s", "protection.oscillation_reversals", "motor.rated_torque_Nm",
         "master.thermal_compensation", "master.thermal_expansion_per_K", "master.thermal_reference_position_m",
         "master.thermal_reference_temperature_C", "master.thermal_filter_time_s",
+        "master.thermal_rest_step_m",
     ),
     t.SLAVE_NODE: (
         *LOCKSTEP, *DRIVE_TRAIN, *PRELOAD_START, "slave.force_gain", "slave.force_integral_time_s",

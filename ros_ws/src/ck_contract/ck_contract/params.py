@@ -133,6 +133,7 @@ SCHEMA: dict[str, Spec] = {
     "master.thermal_reference_position_m": Spec(float, -100.0, 100.0),
     "master.thermal_reference_temperature_C": Spec(float, -50.0, 100.0),
     "master.thermal_filter_time_s": _nonneg(1e4),
+    "master.thermal_rest_step_m": _nonneg(1e-3),
     "slave.force_gain": _nonneg(100.0),
     "slave.force_integral_time_s": _pos(10.0),
     "slave.speed_sync_gain_Nms_per_rad": _nonneg(1e4),

@@ -80,6 +80,7 @@
       thermal_reference_position_m: 0.0  # compensation zero x0 (commissioned: the scale's fixed point, thermal.reference_position_m)
       thermal_reference_temperature_C: 20.0  # T_ref, the temperature the compensation is zero at (ISO 1: 20 C)
       thermal_filter_time_s: 1.0  # first-order smoothing of the reading before it is applied (a CNC changes a compensation value gradually): cuts the 0.005 K noise to ~1e-4 K and the 0.01 K steps to a smooth change, for 1 s more lag (the sensor's is 10 s); 0: the raw reading
+      thermal_rest_step_m: 2.5e-7  # while the programmed reference rests the compensation changes only in steps of this much offset (half the +-0.5 um standstill bound): a continuously changing offset at rest makes the carriage creep by stick-slip (2.2 um in the ISO hold with 2 K of drift); 0: continuously
       friction_ff_N: 1360.0       # Coulomb friction feedforward, commissioned from constant-speed runs: guides mu m g + drag 794 N plus the reducers' meshing loss at 5 kN preload (~570 N) (REF §5 friction compensation)
       friction_ff_viscous_Ns_per_m: 3560.0  # viscous feedforward, commissioned as above: guides 2000 plus both motors' bearing loss 1560 N s/m
       friction_ff_velocity_m_s: 0.0001  # tanh smoothing speed of the feedforward through zero, the guide's own Coulomb band
