@@ -74,8 +74,8 @@ class TuningTargets:
     break_phase_margin_deg: float = 45.0  # every break: the usual floor of a servo loop
     fraction_breaks: tuple[str, ...] = ("scale",)  # breaks whose margins also bound the speed-crossover fraction
     # speed-loop crossover / first mode; None: solved (module text). Fixed by the standstill requirement:
-    # the ±0.5 µm hold after a stop needs the cascade this fast (docs/results.md: 0.19, the solved value,
-    # holds to 2.5 µm after the step); the speed loop's own PM and the torque-command break pay for it.
+    # the ±0.5 µm hold after a stop needs the cascade this fast (docs/results.md, Design: 0.19, the solved
+    # value, holds to 1.7 µm after the step); the speed loop's own PM and the torque-command break pay for it.
     speed_crossover_fraction: float | None = 0.28
     speed_integral_ratio: float = 4.0  # ω_s Ti
     sync_damping_ratio: float = 0.65
