@@ -123,7 +123,25 @@ def _drifting_iso_hold(tmp_path: Path, rest_step_m: float) -> dict:
     bag = tmp_path / f"drift_{rest_step_m:g}.mcap"
     overrides = {"master.thermal_compensation": True, "master.thermal_rest_step_m": rest_step_m}
     assert execute(prepare(scenario_file=str(path), bag_path=bag, overrides=overrides), show_progress=False).complete
-    return analyze_bag(bag)["hold"]
+    return {**analyze_bag(bag)["hold"], "rest_servo_error_um": _rest_servo_error_um(bag)}
+
+
+def _rest_servo_error_um(bag: Path) -> float:
+    """Largest |mean(x_scale − x_f)| (µm) over the last 0.5 s of each dwell, ``x_f`` the followed
+    reference as the analysis rebuilds it: the loop holds the scale there, so a rebuilt offset
+    that differs from the master's (a step the master took and the analysis did not) shows."""
+    from ck_analysis.bag import read_bag
+    from ck_analysis.signals import extract_signals, followed_reference_m, run_params
+    from ck_analysis.standstill import dwells
+
+    data = read_bag(bag)
+    params = run_params(data)
+    signals = extract_signals(data, float(params["control.period_s"]))
+    servo_m = signals.scale_m - followed_reference_m(signals, params)
+    tail = round(0.5 / float(params["control.period_s"]))
+    rests = [d for d in dwells(signals.time_s, signals.reference_m, signals.reference_velocity_m_s)
+             if d.end - d.first > 2 * tail]
+    return max(abs(float(servo_m[d.end - tail:d.end].mean())) for d in rests) * 1e6
 
 
 def test_the_compensation_changes_in_steps_at_rest_so_the_axis_holds_still(tmp_path: Path) -> None:
@@ -138,3 +156,8 @@ def test_the_compensation_changes_in_steps_at_rest_so_the_axis_holds_still(tmp_p
     assert stepped["dwells"] == continuous["dwells"] >= 6
     assert stepped["dwells_beyond_bound"] == 0.0
     assert continuous["dwells_beyond_bound"] >= 2.0
+    # in steps the loop holds the scale on the followed reference the analysis rebuilds, step for
+    # step (continuously, the creeping carriage lags the moving offset, so it is not compared)
+    print(f"largest mean servo error at rest: {stepped['rest_servo_error_um']:.3f} µm in steps, "
+          f"{continuous['rest_servo_error_um']:.3f} µm continuously")
+    assert stepped["rest_servo_error_um"] < 0.05
