@@ -411,7 +411,8 @@ def _hold(run: _Run) -> dict[str, float]:
         tool.append(st.hold_deviation_m(run.tool_m[begin:end]))
         starts.append(float(run.t[begin]))
     if not deviations:
-        raise _UnsupportedError(f"no dwell holds {HOLD_MIN_SAMPLES} samples after its in-position time")
+        raise _UnsupportedError(f"the reference never rests longer than the {HOLD_SETTLE_S:g} s in-position time "
+                                f"plus {HOLD_MIN_SAMPLES} samples, in position (no dwell to judge)")
     worst = int(np.argmax(deviations))
     return {
         "dwells": float(len(deviations)),

@@ -48,7 +48,8 @@ class Spec:
             return "true or false"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
-        return f"a {self.kind.__name__} in {'(' if self.lo_open else '['}{lo}, {hi}]"
+        kind = {"int": "an integer", "float": "a float"}.get(self.kind.__name__, f"a {self.kind.__name__}")
+        return f"{kind} in {'(' if self.lo_open else '['}{lo}, {hi}]"
 
 
 def _pos(hi: float | None = None) -> Spec:

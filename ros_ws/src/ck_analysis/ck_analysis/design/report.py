@@ -173,11 +173,17 @@ def _fraction_note(result: Mapping[str, Any]) -> str:
         reached.append(f"this {gm:g} dB")
     if math.isclose(loops["speed"]["phase_margin_deg"], pm, rel_tol=BINDING_TOLERANCE):
         reached.append(f"the speed loop's {pm:g}° phase margin")
-    bound = " and ".join(reached) if reached else "neither (a fixed fraction)"
-    return (f"a bound of the tuner: the speed crossover ({result['speed_crossover_fraction']:.3f} x first mode) is the "
-            f"largest that keeps GM ≥ {gm:g} dB and the speed loop's PM ≥ {pm:g}°; set by {bound} (speed loop PM "
-            f"{loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB); "
-            f"-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz")
+    fraction = result["speed_crossover_fraction"]
+    speed = (f"speed loop PM {loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB; "
+             f"-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz")
+    if reached:
+        return (f"a bound of the tuner: the speed crossover ({fraction:.3f} x first mode) is the largest that keeps "
+                f"GM ≥ {gm:g} dB and the speed loop's PM ≥ {pm:g}°; set by {' and '.join(reached)} ({speed})")
+    if math.isclose(fraction, TARGETS.speed_crossover_fraction or math.nan, rel_tol=BINDING_TOLERANCE):
+        return (f"the speed crossover ({fraction:.3f} x first mode) is fixed by the standstill requirement "
+                f"(TuningTargets.speed_crossover_fraction), not by this margin or the speed loop's {pm:g}° ({speed})")
+    return (f"the speed crossover ({fraction:.3f} x first mode) is the parameters' own; no margin here binds it "
+            f"({speed})")
 
 
 def _force_note(result: Mapping[str, Any]) -> str:
@@ -371,7 +377,8 @@ def format_design(result: Mapping[str, Any]) -> str:
                          f"GM {_f(mm['gain_margin_dB'], '.1f')} vs {_f(mo['gain_margin_dB'], '.1f')} dB, "
                          f"max line error {run['max_phase_error_deg']:.1f} deg / {run['max_gain_error_dB']:.2f} dB")
     if "tuning" in result:
-        lines += ["", "Tuner gains (3 significant digits; [differs]: the parameter file holds another value), "
+        lines += ["", "Tuner gains for these parameters with the default targets (3 significant digits; [differs]: "
+                      "the parameters in use hold another value), "
                       f"speed crossover {result['tuning']['speed_crossover_fraction']:.3f} x first mode"]
         for name, value in result["tuning"]["gains_rounded"].items():
             same = result["tuning"]["parameter_file_matches"][name]

@@ -75,7 +75,7 @@
       speed_gain_Nms_per_rad: 6.17  # speed PI gain (ckdrive design tuner: crossover 0.28 x first mode, fixed by the standstill requirement; the speed loop alone keeps 33 deg, the torque-command break 6.7 dB / 31 deg, see ckdrive design)
       speed_integral_time_s: 0.0248  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
       dob_compensation: true      # add the DOB estimate as torque feedforward
-      thermal_compensation: false  # temperature compensation: reference offset -alpha (x_ref - x0) (T_measured - T_ref), as a CNC's temperature-compensation table (off: the paper's runs)
+      thermal_compensation: false  # temperature compensation: reference offset -alpha (x_ref - x0) (T_f - T_ref), T_f the bed thermometer's reading smoothed by thermal_filter_time_s, as a CNC's temperature-compensation table (off: the paper's runs)
       thermal_expansion_per_K: 11.7e-6  # compensation coefficient alpha (commissioned: the bed's steel, thermal.expansion_per_K)
       thermal_reference_position_m: 0.0  # compensation zero x0 (commissioned: the scale's fixed point, thermal.reference_position_m)
       thermal_reference_temperature_C: 20.0  # T_ref, the temperature the compensation is zero at (ISO 1: 20 C)
