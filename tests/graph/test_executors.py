@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from helpers import messages_by_topic, run_by_hand, run_status
 
+from ck_contract.log_dir import LOCATING_ENVS
 from ck_contract.params import default_params_path
 from ck_drive.domains import DomainLease
 from ck_drive.run_spec import prepare
@@ -60,6 +61,26 @@ def test_nodes_started_by_hand_record_the_same_run(bags: dict[str, Path], tmp_pa
     assert len(bags_made) == 1 and not list((tmp_path / "bags").glob("*.part"))
     assert run_status(bags_made[0])["complete"] == "true"
     assert messages_by_topic(bags_made[0]) == messages_by_topic(bags["processes"])
+
+
+def test_nodes_started_without_a_home_folder_run_and_log_to_the_temporary_folder(tmp_path: Path) -> None:
+    """Started by a service or a container without HOME (nor ROS_HOME, ROS_LOG_DIR), rcl finds no
+    log folder; the six executables still run the scenario to its end, each exits 0, and their log
+    files go to <TMPDIR>/ros_log_<uid>."""
+    lease = DomainLease()
+    try:
+        env = {name: value for name, value in os.environ.items() if name not in LOCATING_ENVS}
+        env.update(lease.env(), TMPDIR=str(tmp_path))
+        results = run_by_hand(lambda _pkg, exe: Path(sys.executable).parent / exe, env, tmp_path, "step",
+                              order=[0, 1, 2, 3, 4, 5])
+    finally:
+        lease.release()
+    for name, (code, output) in results.items():
+        assert code == 0, f"{name} exited {code}: {output[-2000:]}"
+        assert "Traceback" not in output, name
+    bags_made = sorted((tmp_path / "bags").glob("step_*.mcap"))
+    assert len(bags_made) == 1 and run_status(bags_made[0])["complete"] == "true"
+    assert len(list((tmp_path / f"ros_log_{os.getuid()}").glob("*.log"))) == len(results)
 
 
 def test_a_node_alone_says_what_it_waits_for_and_gives_up_at_the_start_timeout() -> None:

@@ -32,6 +32,7 @@ from ck_contract import cdr, messages, params, params_doc, transport, wiring
 from ck_contract import topics as t
 from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
 from ck_contract.gate import StepGate
+from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_CHANGES_TOPIC
 from ck_contract.records import JointFields
 from ck_contract.scenarios import Scenario, load_scenario
@@ -381,6 +382,7 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
     from rclpy.experimental import EventsExecutor
 
     transport.use_graph_profiles()
+    use_log_dir()
     rclpy.init(args=args)
     node: LockstepNode | None = None
     executor = None

@@ -29,6 +29,7 @@ from ck_contract import topics as t
 from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
+from ck_contract.log_dir import use_log_dir
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
 from ck_drive.interrupts import RunInterrupted
@@ -52,6 +53,7 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
     saved = {name: os.environ.get(name) for name in lease.env()}
     os.environ.update(lease.env())
     transport.use_graph_profiles()
+    use_log_dir()
     context = Context()
     rclpy.init(context=context, domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO,
                args=["--ros-args", "--params-file", str(params_path)])

@@ -24,6 +24,7 @@ import yaml
 from ck_contract import cdr
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
+from ck_contract.log_dir import use_log_dir
 from ck_drive.bag_writer import MAGIC
 from ck_drive.taps import Tap
 
@@ -207,6 +208,7 @@ def play(
     context = Context()
     try:
         os.environ.update(lease.env())
+        use_log_dir()
         rclpy.init(context=context, domain_id=lease.domain_id, signal_handler_options=SignalHandlerOptions.NO)
         node = rclpy.create_node("ckdrive_player", context=context)
         try:

@@ -40,6 +40,7 @@ from ck_contract.lockstep_node import (
     NodeFailure,
     declare_contract_parameters,
 )
+from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
@@ -294,6 +295,7 @@ def main(args: list[str] | None = None) -> None:
     from ck_contract import transport
 
     transport.use_graph_profiles()
+    use_log_dir()
     rclpy.init(args=args)
     node: RecorderNode | None = None
     executor = None
