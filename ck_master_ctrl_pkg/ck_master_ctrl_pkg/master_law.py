@@ -36,7 +36,7 @@ from ck_contract.derived import derive
 from ck_contract.params import Value
 from ck_master_ctrl_pkg.dual_feedback import DualPositionFeedback
 from ck_master_ctrl_pkg.friction_ff import FrictionFeedforward
-from ck_master_ctrl_pkg.trajectory import RefSample
+from ck_master_ctrl_pkg.trajectory import RefSample, rests
 
 
 def single_cascade_params(params: Mapping[str, Value]) -> dict[str, Value]:
@@ -116,7 +116,7 @@ class MasterController:
     def _at_rest(self, ref: RefSample, error_m: float) -> bool:
         """The reference has rested (no motion, same position as the last step) for
         ``master.rest_delay_s`` and the axis is within the standstill window."""
-        still = ref.velocity_m_s == 0.0 and ref.accel_m_s2 == 0.0 and ref.position_m == self._last_ref_m
+        still = rests(ref, self._last_ref_m)
         self._last_ref_m = ref.position_m
         self._rest_steps = self._rest_steps + 1 if still else 0
         return self._rest_steps > self._rest_delay_steps and abs(error_m) <= self._rest_window_m

@@ -29,7 +29,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from ck_master_ctrl_pkg.trajectory import RefSample
+from ck_master_ctrl_pkg.trajectory import RefSample, rests
 
 
 class ThermalCompensation:
@@ -65,10 +65,11 @@ class ThermalCompensation:
         sample ``ref`` and this step's reading ``temperature_C``: the smoothed reading, updated in
         steps of ``master.thermal_rest_step_m`` of offset while the reference rests; call once per step."""
         filtered = self.filtered_C(temperature_C)
-        resting = (ref.velocity_m_s == 0.0 and ref.accel_m_s2 == 0.0 and ref.position_m == self._last_position_m)
+        resting = rests(ref, self._last_position_m)
         self._last_position_m = ref.position_m
-        change_m = abs(self.offset_m(ref.position_m, filtered) - self.offset_m(ref.position_m, self._applied_C))
-        if not resting or change_m >= self._rest_step_m:
+        # the change is computed only at rest, where it decides
+        if not resting or self._rest_step_m <= abs(
+                self.offset_m(ref.position_m, filtered) - self.offset_m(ref.position_m, self._applied_C)):
             self._applied_C = filtered
         return self._applied_C
 

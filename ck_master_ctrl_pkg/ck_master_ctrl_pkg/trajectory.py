@@ -41,6 +41,12 @@ class RefSample:
     accel_m_s2: float
 
 
+def rests(ref: RefSample, last_position_m: float | None) -> bool:
+    """Whether the reference rests at this step: no velocity, no acceleration, and the position
+    ``last_position_m`` (m) of the step before (None before the first step: not resting)."""
+    return ref.velocity_m_s == 0.0 and ref.accel_m_s2 == 0.0 and ref.position_m == last_position_m
+
+
 class Trajectory(ABC):
     """A reference trajectory: :meth:`sample` at any time, constant from :attr:`duration_s` on."""
 

@@ -35,7 +35,7 @@ def machine_facts() -> dict[str, Any]:
 
 
 def describe(machine: dict[str, Any]) -> str:
-    """``2 CPUs, load average 1.2, Python loop 38 ns/iteration`` for a dict of :func:`machine_facts`."""
+    """``2 CPUs, load average 1.2, Python reference loop 38 ns/iteration`` for a dict of :func:`machine_facts`."""
     text = f"{machine['cpus']} CPUs, load average {machine['load_average_1min']:.1f}"
     speed = machine.get("reference_ns_per_iteration")
     return text + (f", Python reference loop {speed:.0f} ns/iteration" if speed else "")

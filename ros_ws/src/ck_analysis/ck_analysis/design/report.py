@@ -123,29 +123,28 @@ def _setpoint_filter_check(p: Params) -> dict[str, Any]:
             "torque_break_slow_integral": dataclasses.asdict(filtered_torque_break(slow_integral, notch))}
 
 
-def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any] | None) -> str:
-    """Why the torque-command break misses its floor: where it crosses, and what a band-stop does."""
-    text = (f"not met: the crossover ({_f(m['crossover_Hz'], '.0f')} Hz) and the -180° crossing "
-            f"({_f(m['phase_crossover_Hz'], '.0f')} Hz) lie above the modes")
-    if check is not None:
-        text += (f" ({'/'.join(f'{f:.0f}' for f in check['modes_Hz'])} Hz), where the master motor turns on its own "
-                 f"inertia ({check['motor_inertia_share']:.2f} of the drive's) and the sample hold and the "
-                 f"{check['current_loop_Hz']:g} Hz current loop take the phase")
-        notch, slow = check["torque_break"], check["torque_break_slow_integral"]
-        text += (f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "
-                 f"{check['depth']:g}) removes that crossover by its phase lead above the notch, but the loop then "
-                 f"crosses at {_f(notch['crossover_Hz'], '.0f')} Hz, the speed loop's own crossover, where the speed "
-                 f"PI, the position P and the slave coupling leave {_f(notch['phase_margin_deg'], '.0f')}° "
-                 f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer integral time) "
-                 f"and {_f(notch['gain_margin_dB'], '.1f')} dB, so no filter is built")
-    return text + (f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "
-                   "±0.5 µm standstill needs it: the tuning that meets this break too (MARGINS_FIRST, "
-                   "docs/margins_first.yaml) takes it and Kp to under half, and the axis then "
-                   "hunts at rest (ckdrive run step --params docs/margins_first.yaml)")
+def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any]) -> str:
+    """Why the torque-command break misses its floor: where it crosses, and what a band-stop does
+    (``check``: :func:`_setpoint_filter_check`)."""
+    notch, slow = check["torque_break"], check["torque_break_slow_integral"]
+    return (f"not met: the crossover ({_f(m['crossover_Hz'], '.0f')} Hz) and the -180° crossing "
+            f"({_f(m['phase_crossover_Hz'], '.0f')} Hz) lie above the modes "
+            f"({'/'.join(f'{f:.0f}' for f in check['modes_Hz'])} Hz), where the master motor turns on its own "
+            f"inertia ({check['motor_inertia_share']:.2f} of the drive's) and the sample hold and the "
+            f"{check['current_loop_Hz']:g} Hz current loop take the phase"
+            f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "
+            f"{check['depth']:g}) removes that crossover by its phase lead above the notch, but the loop then "
+            f"crosses at {_f(notch['crossover_Hz'], '.0f')} Hz, the speed loop's own crossover, where the speed "
+            f"PI, the position P and the slave coupling leave {_f(notch['phase_margin_deg'], '.0f')}° "
+            f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer integral time) "
+            f"and {_f(notch['gain_margin_dB'], '.1f')} dB, so no filter is built"
+            f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "
+            "±0.5 µm standstill needs it: the tuning that meets this break too (MARGINS_FIRST, "
+            "docs/margins_first.yaml) takes it and Kp to under half, and the axis then "
+            "hunts at rest (ckdrive run step --params docs/margins_first.yaml)")
 
 
-def _break_margins(loops: Mapping[str, Mapping[str, Any]],
-                   filter_check: Mapping[str, Any] | None = None) -> list[dict[str, Any]]:
+def _break_margins(loops: Mapping[str, Mapping[str, Any]], filter_check: Mapping[str, Any]) -> list[dict[str, Any]]:
     """GM/PM at each break of :data:`BREAK_CHECKS` against the acceptance floor (12 dB, 45°), and
     why a floor is not met where it is not (``filter_check``: :func:`_setpoint_filter_check`)."""
     rows = []
