@@ -44,43 +44,40 @@ def test_executor_matches_direct_bit_for_bit(bags: dict[str, Path], executor: st
             assert a == b, f"{topic}: step {k} differs between direct and {executor}"
 
 
-def test_nodes_started_by_hand_record_the_same_run(bags: dict[str, Path], tmp_path: Path) -> None:
-    """The six executables of .venv/bin, started alone in a shuffled order in the caller's
-    ROS_DOMAIN_ID, run the scenario to its end: each exits 0, the recorder writes its default
-    bag under the working directory, and the messages equal those of the processes executor."""
+def _venv_run_by_hand(tmp_path: Path, environ: dict[str, str], order: list[int]) -> Path:
+    """Start the six executables of .venv/bin alone in ``order`` with ``environ`` and a fresh domain,
+    in ``tmp_path``; assert each exits 0 without a traceback and the recorder's one default bag,
+    under the working directory, is complete. Returns the bag."""
     lease = DomainLease()
     try:
-        env = {**os.environ, **lease.env()}
-        results = run_by_hand(lambda _pkg, exe: Path(sys.executable).parent / exe, env, tmp_path, "step",
-                              order=[3, 0, 5, 2, 4, 1])
-    finally:
-        lease.release()
-    for name, (code, output) in results.items():
-        assert code == 0, f"{name} exited {code}: {output[-2000:]}"
-    bags_made = sorted((tmp_path / "bags").glob("step_*.mcap"))
-    assert len(bags_made) == 1 and not list((tmp_path / "bags").glob("*.part"))
-    assert run_status(bags_made[0])["complete"] == "true"
-    assert messages_by_topic(bags_made[0]) == messages_by_topic(bags["processes"])
-
-
-def test_nodes_started_without_a_home_folder_run_and_log_to_the_temporary_folder(tmp_path: Path) -> None:
-    """Started by a service or a container without HOME (nor ROS_HOME, ROS_LOG_DIR), rcl finds no
-    log folder; the six executables still run the scenario to its end, each exits 0, and their log
-    files go to <TMPDIR>/ros_log_<uid>."""
-    lease = DomainLease()
-    try:
-        env = {name: value for name, value in os.environ.items() if name not in LOCATING_ENVS}
-        env.update(lease.env(), TMPDIR=str(tmp_path))
-        results = run_by_hand(lambda _pkg, exe: Path(sys.executable).parent / exe, env, tmp_path, "step",
-                              order=[0, 1, 2, 3, 4, 5])
+        results = run_by_hand(lambda _pkg, exe: Path(sys.executable).parent / exe, {**environ, **lease.env()},
+                              tmp_path, "step", order=order)
     finally:
         lease.release()
     for name, (code, output) in results.items():
         assert code == 0, f"{name} exited {code}: {output[-2000:]}"
         assert "Traceback" not in output, name
     bags_made = sorted((tmp_path / "bags").glob("step_*.mcap"))
-    assert len(bags_made) == 1 and run_status(bags_made[0])["complete"] == "true"
-    assert len(list((tmp_path / f"ros_log_{os.getuid()}").glob("*.log"))) == len(results)
+    assert len(bags_made) == 1 and not list((tmp_path / "bags").glob("*.part"))
+    assert run_status(bags_made[0])["complete"] == "true"
+    return bags_made[0]
+
+
+def test_nodes_started_by_hand_record_the_same_run(bags: dict[str, Path], tmp_path: Path) -> None:
+    """The six executables of .venv/bin, started alone in a shuffled order in the caller's
+    ROS_DOMAIN_ID, run the scenario to its end: each exits 0, the recorder writes its default
+    bag under the working directory, and the messages equal those of the processes executor."""
+    bag = _venv_run_by_hand(tmp_path, dict(os.environ), order=[3, 0, 5, 2, 4, 1])
+    assert messages_by_topic(bag) == messages_by_topic(bags["processes"])
+
+
+def test_nodes_started_without_a_home_folder_run_and_log_to_the_temporary_folder(tmp_path: Path) -> None:
+    """Started by a service or a container without HOME (nor ROS_HOME, ROS_LOG_DIR), rcl finds no
+    log folder; the six executables still run the scenario to its end, each exits 0, and their log
+    files go to <TMPDIR>/ros_log_<uid>."""
+    environ = {name: value for name, value in os.environ.items() if name not in LOCATING_ENVS}
+    _venv_run_by_hand(tmp_path, {**environ, "TMPDIR": str(tmp_path)}, order=[0, 1, 2, 3, 4, 5])
+    assert len(list((tmp_path / f"ros_log_{os.getuid()}").glob("*.log"))) == 6  # one per process
 
 
 def test_a_node_alone_says_what_it_waits_for_and_gives_up_at_the_start_timeout() -> None:
