@@ -171,7 +171,8 @@ def _parser() -> argparse.ArgumentParser:
 
     be = command("bench", "real-time factors of the executors and their messaging floors")
     _json_arg(be, "every measurement")
-    be.add_argument("--repeats", type=int, default=3, help="measurements of each executor and rate")
+    be.add_argument("--repeats", type=int, default=3,
+                    help="measurements of each executor and rate, and of each messaging pattern")
     be.add_argument("--rates", default="1000,2000,4000", help="control rates in Hz, comma-separated")
     be.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
     be.add_argument("--executors", default=",".join(EXECUTORS), help="executors to measure, comma-separated")
@@ -180,8 +181,10 @@ def _parser() -> argparse.ArgumentParser:
                     help="paced runs (--pace 1, 1 kHz) with each SCHED_FIFO priority (0: ordinary scheduling); "
                          "'' for none")
     be.add_argument("--paced-only", action="store_true", help="only the paced runs")
-    be.add_argument("--sections", default="executors,study", help="executors (real-time factors, paced runs) "
-                    "and/or study (runs per minute of the study runner)")
+    be.add_argument("--sections", default="executors,messaging,study",
+                    help="executors (real-time factors, paced runs), messaging (what this machine's cross-process "
+                         "messaging allows a step, no model) and/or study (runs per minute of the study runner)")
+    be.add_argument("--messaging-steps", type=int, default=3000, help="steps of each messaging pattern run")
     be.add_argument("--study-runs", type=int, default=300, help="runs of the study section")
     be.add_argument("--study-workers", type=int, default=None, help="local pool size (default: the CPUs available)")
     return ap
@@ -354,25 +357,34 @@ def _cmd_strategies(a: argparse.Namespace) -> int:
     return 0
 
 
-BENCH_SECTIONS = ("executors", "study")
+BENCH_SECTIONS = ("executors", "messaging", "study")
 
 
 def _cmd_bench(a: argparse.Namespace) -> int:
     from ck_analysis.study.bench import format_study_bench, study_bench
     from ck_analysis.study.runner import default_workers
     from ck_drive.bench import format_bench, run_bench
+    from ck_drive.messaging import WARM_UP_STEPS, format_messaging, messaging_bench
 
     sections = a.sections.split(",")
     if not sections or any(s not in BENCH_SECTIONS for s in sections):
         raise CkDriveError(f"--sections {a.sections!r}; allowed: a comma-separated list of {', '.join(BENCH_SECTIONS)}")
+    priorities = [int(p) for p in a.realtime_priorities.split(",") if p.strip()]
+    if "messaging" in sections and a.messaging_steps <= WARM_UP_STEPS:
+        raise CkDriveError(f"--messaging-steps {a.messaging_steps}; allowed: an integer above {WARM_UP_STEPS}")
+    if a.repeats < 1:
+        raise CkDriveError(f"--repeats {a.repeats}; allowed: an integer >= 1")
     result = {}
     if "executors" in sections:
         result = run_bench(
             rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats,
             duration_s=a.duration, executors=a.executors.split(","), show_progress=not a.no_progress,
-            realtime_priorities=[int(p) for p in a.realtime_priorities.split(",") if p.strip()],
+            realtime_priorities=priorities,
         )
         print(format_bench(result))
+    if "messaging" in sections:
+        result["messaging"] = messaging_bench(a.messaging_steps, priorities, a.repeats, show_progress=not a.no_progress)
+        print(format_messaging(result["messaging"]))
     if "study" in sections:
         workers = default_workers() if a.study_workers is None else a.study_workers
         result["study"] = study_bench(a.study_runs, workers, a.repeats)

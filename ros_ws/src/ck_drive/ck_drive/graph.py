@@ -266,7 +266,7 @@ def install_env(install_base: Path) -> dict[str, str]:
     }
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """In the child: receive SIGTERM when the launcher dies, so no node outlives its run."""
     import ctypes
 
@@ -333,7 +333,7 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 children[node.name] = subprocess.Popen(
                     [str(executable_path(node.package, node.executable)), *node.ros_args()],
                     env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                    preexec_fn=_die_with_parent,
+                    preexec_fn=die_with_parent,
                 )
 
         def check() -> None:
