@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+import tempfile
 from pathlib import Path
 
 from helpers import CKDRIVE, run_env
@@ -62,6 +63,7 @@ def test_bench_runs_every_pattern_paced_and_unpaced(tmp_path: Path):
             assert run["jitter_median_ms"] <= run["jitter_p99_ms"] <= run["jitter_max_ms"]
     assert "graph_recorded" in done.stdout and "misses %" in done.stdout
     assert messaging_processes() == []
+    assert not list(Path(tempfile.gettempdir()).glob("ckdrive-messaging-*"))  # every report folder removed
 
 
 def test_too_few_steps_is_refused_before_anything_runs(tmp_path: Path):

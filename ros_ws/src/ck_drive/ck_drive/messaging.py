@@ -2,7 +2,7 @@
 
 The floor of ``processes`` (:mod:`ck_drive.floor`) keeps the graph's nodes and recorder and
 drops their models. The patterns here drop the nodes too: bare rclpy processes (``python -m
-ck_drive.messaging PATTERN ROLE STEPS PACE``) exchange the contract's payloads (the sizes of
+ck_drive.messaging PATTERN ROLE STEPS PACE REPORT_JSON``) exchange the contract's payloads (the sizes of
 :data:`ck_contract.records.ZERO_CONTENTS`, every value zero) over the graph's QoS and Fast DDS
 profile, in lockstep as the graph does: the plant publishes step ``k``, every other process
 answers once its inputs of step ``k`` are in (:mod:`ck_contract.wiring` lags), and the plant
@@ -25,7 +25,8 @@ messaging would give before either is built.
 With a pace factor the plant releases step ``k`` with :class:`ck_contract.pacing.Pacer`, as the
 plant node does: the misses of a pattern are what its messaging alone costs a paced run. Each
 process reports one JSON line: the plant its wall time per step (from step :data:`WARM_UP_STEPS`
-on), misses and release jitter; every process its CPU time over those steps.
+on), misses and release jitter; every process its CPU time over those steps. The report is
+written as a file, so nothing a library prints can garble it.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from contextlib import ExitStack
+from pathlib import Path
 from typing import Any, NamedTuple
 
 from ck_contract import topics as t
@@ -162,10 +163,10 @@ class _Payloads:
         return self._cdr.stamp_ns_of(data) // self.period_ns
 
 
-def serve(pattern_name: str, role: str, steps: int, pace: float) -> None:
+def serve(pattern_name: str, role: str, steps: int, pace: float, report_path: Path) -> None:
     """Run ``role`` of a pattern for ``steps`` steps in this process (ROS domain from the
-    environment); print its report (one JSON line) before the teardown, which the launcher does
-    not wait for."""
+    environment); write its report (JSON) to ``report_path`` before the teardown, which the
+    launcher does not wait for."""
     from ck_contract import messages, pacing, transport
     from ck_contract.log_dir import use_log_dir
     from ck_contract.timebase import period_ns
@@ -259,7 +260,9 @@ def serve(pattern_name: str, role: str, steps: int, pace: float) -> None:
 
         for pub in pubs.values():
             pub.wait_for_all_acked(Duration(seconds=2.0))
-        print(json.dumps(report), flush=True)
+        partial = report_path.with_suffix(".partial")
+        partial.write_text(json.dumps(report), encoding="utf-8")
+        partial.replace(report_path)
     finally:
         executor.shutdown()
         node.destroy_node()
@@ -309,15 +312,16 @@ def measure(pattern_name: str, steps: int, pace: float = 0.0, priority: int = 0)
     children: dict[str, subprocess.Popen[bytes]] = {}
     try:
         env = {**os.environ, **lease.env()}
-        with ExitStack() as files, fifo_scheduling(priority):
-            outs = {role: files.enter_context(tempfile.TemporaryFile()) for role in pattern.roles()}
+        with tempfile.TemporaryDirectory(prefix="ckdrive-messaging-") as folder, fifo_scheduling(priority):
             for role in pattern.roles():
-                children[role] = subprocess.Popen(
-                    [sys.executable, "-m", "ck_drive.messaging", pattern_name, role, str(steps), repr(pace)],
-                    env=env, stdin=subprocess.DEVNULL, stdout=outs[role], stderr=subprocess.STDOUT,
-                    preexec_fn=die_with_parent)
+                with open(Path(folder) / f"{role}.log", "wb") as log:
+                    children[role] = subprocess.Popen(
+                        [sys.executable, "-m", "ck_drive.messaging", pattern_name, role, str(steps), repr(pace),
+                         str(Path(folder) / f"{role}.json")],
+                        env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                        preexec_fn=die_with_parent)
             give_up = time.monotonic() + steps * 0.05 + 60.0
-            reports = {role: _report(role, child, outs[role], give_up) for role, child in children.items()}
+            reports = {role: _report(role, child, Path(folder), give_up) for role, child in children.items()}
     finally:
         stop_children(children)
         lease.release()
@@ -332,22 +336,21 @@ def measure(pattern_name: str, steps: int, pace: float = 0.0, priority: int = 0)
     return result
 
 
-def _report(role: str, child: subprocess.Popen[bytes], out: Any, give_up: float) -> dict[str, Any]:
-    """The JSON report ``child`` printed (it may still be tearing down); CkDriveError naming the
-    role when it failed or printed nothing by ``give_up`` (monotonic s)."""
-    while True:
+def _report(role: str, child: subprocess.Popen[bytes], folder: Path, give_up: float) -> dict[str, Any]:
+    """The report ``child`` wrote to ``<folder>/<role>.json`` (it may still be tearing down);
+    CkDriveError naming the role, with its last line of output, when it failed or wrote none by
+    ``give_up`` (monotonic s)."""
+    report = folder / f"{role}.json"
+    while not report.exists():
         code = child.poll()
-        out.seek(0)
-        lines = out.read().decode(errors="replace").strip().splitlines()
-        reports = [line for line in lines if line.startswith("{")]
-        if reports:
-            return json.loads(reports[-1])
-        last = lines[-1] if lines else "no output"
-        if code is not None:
-            raise CkDriveError(f"messaging: process {role!r} exited with code {code}: {last}")
-        if time.monotonic() > give_up:
-            raise CkDriveError(f"messaging: process {role!r} printed no report in time (last output: {last})")
+        if code is not None or time.monotonic() > give_up:
+            if report.exists():  # written just before it exited
+                break
+            lines = (folder / f"{role}.log").read_text(encoding="utf-8", errors="replace").strip().splitlines()
+            what = f"exited with code {code}" if code is not None else "wrote no report in time"
+            raise CkDriveError(f"messaging: process {role!r} {what}: {lines[-1] if lines else 'no output'}")
         time.sleep(0.05)
+    return json.loads(report.read_text(encoding="utf-8"))
 
 
 def messaging_bench(steps: int, priorities: list[int], repeats: int = 1, show_progress: bool = False) -> dict[str, Any]:
@@ -400,10 +403,10 @@ def format_messaging(result: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m ck_drive.messaging PATTERN ROLE STEPS PACE``: one process of a pattern."""
-    pattern_name, role, steps, pace = (sys.argv[1:] if argv is None else argv)[:4]
+    """``python -m ck_drive.messaging PATTERN ROLE STEPS PACE REPORT_JSON``: one process of a pattern."""
+    pattern_name, role, steps, pace, report = (sys.argv[1:] if argv is None else argv)[:5]
     try:
-        serve(pattern_name, role, int(steps), float(pace))
+        serve(pattern_name, role, int(steps), float(pace), Path(report))
     except CkDriveError as exc:
         print(f"error: {exc}", flush=True)
         return 1
