@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -58,14 +58,18 @@ def test_time_to_band_lies_inside_the_record_or_is_undefined(y, band, start):
 
 @FAST
 @given(arrays(np.float64, st.integers(1100, 1500), elements=finite), st.floats(1.0, 20.0), scales, offsets)
+@example(np.full(1251, -0.00057362), 4.0, 0.001, 10.0)  # a 1 µm fundamental on a 10 m offset
 def test_thd_ignores_amplitude_sign_and_offset(noise, f0, k, dc):
     t = np.arange(noise.size) * 1e-3
     e = np.sin(2 * math.pi * f0 * t) * 1e-3 + 0.1 * noise
     base = m.harmonic_fit(t, e, f0)
     other = m.harmonic_fit(t, -k * e + dc, f0)
+    # The rounding of -k·e + dc (eps·|dc| a sample) is distortion the scaled signal really holds;
+    # beside a fundamental of k·1 mm it sets a floor (10^4 eps: the fit's conditioning and the sum).
+    floor_pct = 100 * 1e4 * np.finfo(float).eps * (abs(dc) + k * 1.1e-3) / (k * 1e-3)
     assert base.thd_pct >= 0.0
-    assert other.thd_pct == pytest.approx(base.thd_pct, rel=1e-6, abs=1e-6)
-    assert other.thd_n_pct == pytest.approx(base.thd_n_pct, rel=1e-6, abs=1e-6)
+    assert other.thd_pct == pytest.approx(base.thd_pct, rel=1e-6, abs=max(1e-6, floor_pct))
+    assert other.thd_n_pct == pytest.approx(base.thd_n_pct, rel=1e-6, abs=max(1e-6, floor_pct))
 
 
 @FAST
