@@ -71,7 +71,10 @@ class Pattern(NamedTuple):
     recorder: str = ""
 
     def readers(self, topic: str) -> int:
-        """Processes that read ``topic`` every step."""
+        """Processes that read ``topic``: its model readers and an ``"every"`` recorder, or the
+        recorder alone for a batch topic."""
+        if topic.startswith(f"{_OWN}record/"):
+            return 1
         return sum(any(name == topic for name, _ in ins) for ins in self.inputs.values()) + (self.recorder == "every")
 
     def roles(self) -> tuple[str, ...]:
@@ -84,15 +87,18 @@ class Pattern(NamedTuple):
             return tuple(f"{_OWN}record/{role}" for role in self.inputs)
         return tuple(topic for role in self.inputs for topic in self.outputs[role])
 
+    def batches_per_step(self) -> float:
+        """Recording batches written (and delivered) per step: one per node every :data:`BATCH_STEPS`."""
+        return len(self.inputs) / BATCH_STEPS if self.recorder == "batched" else 0.0
+
     def writes_per_step(self) -> float:
         """Messages written per step (a batch counts 1 / :data:`BATCH_STEPS`)."""
-        batches = len(self.inputs) / BATCH_STEPS if self.recorder == "batched" else 0.0
-        return sum(len(topics) for topics in self.outputs.values()) + batches
+        return sum(len(topics) for topics in self.outputs.values()) + self.batches_per_step()
 
     def deliveries_per_step(self) -> float:
         """Messages delivered per step (one per reader of each written topic)."""
-        batches = len(self.inputs) / BATCH_STEPS if self.recorder == "batched" else 0.0
-        return sum(self.readers(topic) for topics in self.outputs.values() for topic in topics) + batches
+        written = (topic for topics in self.outputs.values() for topic in topics)
+        return sum(self.readers(topic) for topic in written) + self.batches_per_step()
 
 
 def _merged_inputs() -> dict[str, tuple[tuple[str, int], ...]]:
@@ -280,7 +286,7 @@ def _barrier(executor: Any, pubs: dict[str, Any], subs: list[Any], pattern: Patt
     give_up = time.monotonic() + 30.0
     while True:
         executor.spin_once(timeout_sec=0.05)
-        matched = (all(pub.get_subscription_count() >= _readers(pattern, name) for name, pub in pubs.items())
+        matched = (all(pub.get_subscription_count() >= pattern.readers(name) for name, pub in pubs.items())
                    and all(sub.get_publisher_count() >= 1 for sub in subs))
         if matched and not announced:
             ready_pub.publish(String(data=role))
@@ -289,11 +295,6 @@ def _barrier(executor: Any, pubs: dict[str, Any], subs: list[Any], pattern: Patt
             return
         if time.monotonic() > give_up:
             raise CkDriveError(f"messaging: {role!r} not matched after 30 s")
-
-
-def _readers(pattern: Pattern, topic: str) -> int:
-    """Processes that read ``topic``: its model readers, or the recorder for a batch."""
-    return 1 if topic.startswith(f"{_OWN}record/") else pattern.readers(topic)
 
 
 def measure(pattern_name: str, steps: int, pace: float = 0.0, priority: int = 0) -> dict[str, Any]:
