@@ -57,9 +57,11 @@ def test_bench_runs_every_pattern_paced_and_unpaced(tmp_path: Path):
     for run in runs:
         assert run["timed_steps"] == STEPS - WARM_UP_STEPS and run["us_per_step"] > 0 and run["cpu_us_per_step"] > 0
         if run["pace"] > 0:
-            # At pace 1 a step cannot take less than its period on average.
+            # At pace 1 the timed span (from the inputs of the first timed step to the last step) runs
+            # from at most one deadline plus the worst lateness to at least the last deadline.
             assert run["released"] == STEPS and 0 <= run["misses"] <= STEPS
-            assert run["us_per_step"] >= 1000 * 0.99
+            timed = run["timed_steps"]
+            assert run["us_per_step"] * timed >= (timed - 2) * 1000 - run["worst_lateness_ms"] * 1000
             assert run["jitter_median_ms"] <= run["jitter_p99_ms"] <= run["jitter_max_ms"]
     assert "graph_recorded" in done.stdout and "misses %" in done.stdout
     assert messaging_processes() == []
