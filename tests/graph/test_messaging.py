@@ -4,10 +4,12 @@ not, every message delivered, no process left; bad input is refused before anyth
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
+import pytest
 from helpers import CKDRIVE, run_env
 
 from ck_contract import wiring
@@ -77,3 +79,25 @@ def test_too_few_steps_is_refused_before_anything_runs(tmp_path: Path):
     assert done.returncode == 1 and len(lines) == 1, done.stderr
     assert "--messaging-steps 50" in lines[0] and str(WARM_UP_STEPS) in lines[0]
     assert not out.exists() and done.stdout == ""
+
+
+@pytest.mark.parametrize(("priorities", "expect"), [
+    ("0,ten", "--realtime-priorities '0,ten'; allowed: comma-separated integers"),
+    ("0,120", "--realtime-priorities [0, 120]; allowed: 0 (ordinary scheduling) .. 99"),
+    ("0,10", "--realtime-priorities = 10: this user may not use SCHED_FIFO"),
+])
+def test_a_priority_this_user_may_not_use_is_refused_before_any_section_runs(tmp_path: Path, priorities: str,
+                                                                             expect: str):
+    """Run as a user without CAP_SYS_NICE and no rtprio limit, as an ordinary account is."""
+    if shutil.which("setpriv") is None:
+        pytest.skip("setpriv (util-linux) is not installed")
+    out = tmp_path / "m.json"
+    done = subprocess.run(
+        ["setpriv", "--bounding-set", "-sys_nice", "--inh-caps", "-sys_nice", "prlimit", "--rtprio=0", CKDRIVE,
+         "bench", "--sections", "executors,messaging", "--realtime-priorities", priorities, "--json", str(out)],
+        env=run_env(), capture_output=True, text=True, timeout=60, check=False)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 1 and len(lines) == 1, done.stderr
+    assert lines[0].startswith("error: ") and expect in lines[0], lines[0]
+    assert not out.exists() and done.stdout == ""
+    assert messaging_processes() == []

@@ -365,11 +365,17 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     from ck_analysis.study.runner import default_workers
     from ck_drive.bench import format_bench, run_bench
     from ck_drive.messaging import WARM_UP_STEPS, format_messaging, messaging_bench
+    from ck_drive.realtime import check_priorities
 
     sections = a.sections.split(",")
     if not sections or any(s not in BENCH_SECTIONS for s in sections):
         raise CkDriveError(f"--sections {a.sections!r}; allowed: a comma-separated list of {', '.join(BENCH_SECTIONS)}")
-    priorities = [int(p) for p in a.realtime_priorities.split(",") if p.strip()]
+    try:
+        priorities = [int(p) for p in a.realtime_priorities.split(",") if p.strip()]
+    except ValueError:
+        raise CkDriveError(f"--realtime-priorities {a.realtime_priorities!r}; allowed: comma-separated integers "
+                           "0 (ordinary scheduling) .. 99") from None
+    check_priorities("--realtime-priorities", priorities)
     if "messaging" in sections and a.messaging_steps <= WARM_UP_STEPS:
         raise CkDriveError(f"--messaging-steps {a.messaging_steps}; allowed: an integer above {WARM_UP_STEPS}")
     if a.repeats < 1:

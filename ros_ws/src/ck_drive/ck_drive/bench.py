@@ -49,6 +49,7 @@ from tqdm import tqdm
 from ck_contract.errors import CkDriveError
 from ck_drive.machine import describe, machine_facts
 from ck_drive.progress import Progress
+from ck_drive.realtime import check_priorities
 
 SCENARIO = "reversal_disturbance"
 SUBSTEP_RATE_HZ = 10_000
@@ -233,8 +234,7 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
     if repeats < 1 or duration_s <= 0 or (rates_Hz and min(rates_Hz) <= 0) or not (rates_Hz or priorities):
         raise CkDriveError(f"repeats {repeats}, duration {duration_s} s, rates {rates_Hz} Hz; allowed: "
                            "repeats >= 1, duration > 0, rates > 0 (none only with paced runs)")
-    if any(not 0 <= p <= 99 for p in priorities):
-        raise CkDriveError(f"real-time priorities {priorities}; allowed: 0 (ordinary scheduling) .. 99")
+    check_priorities("real-time priorities", priorities)
     runs: list[dict[str, Any]] = []
     results: list[dict[str, Any]] = []
     bar = tqdm(total=len(executors) * len(rates_Hz) * len(VARIANTS) * repeats, unit="run", desc="ckdrive bench",

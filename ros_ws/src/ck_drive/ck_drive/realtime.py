@@ -18,6 +18,40 @@ from pathlib import Path
 
 from ck_contract.errors import ParameterError
 
+PRIORITY_PARAMETER = "parameter 'lockstep.realtime_priority'"
+"""How the errors name the priority of a run."""
+
+
+def refused(name: str, priority: int) -> ParameterError:
+    """The one-line error of a SCHED_FIFO ``priority`` this user may not use; ``name`` names the input."""
+    return ParameterError(
+        f"{name} = {priority}: this user may not use SCHED_FIFO "
+        "(needs CAP_SYS_NICE or an rtprio limit); allowed: 0 (ordinary scheduling)"
+    )
+
+
+def check_fifo(name: str, priority: int) -> None:
+    """Raise :func:`refused` unless this user may run threads under SCHED_FIFO at ``priority``
+    (0 always may). The probe puts the calling thread under SCHED_FIFO and gives it its own
+    policy back at once."""
+    if priority == 0:
+        return
+    policy, old = os.sched_getscheduler(0), os.sched_getparam(0).sched_priority
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        raise refused(name, priority) from None
+    os.sched_setscheduler(0, policy, os.sched_param(old))
+
+
+def check_priorities(name: str, priorities: list[int]) -> None:
+    """Raise a one-line error naming ``name`` unless every priority is 0 (ordinary scheduling)
+    or a SCHED_FIFO priority 1..99 this user may use (:func:`check_fifo`)."""
+    if any(not 0 <= p <= 99 for p in priorities):
+        raise ParameterError(f"{name} {priorities}; allowed: 0 (ordinary scheduling) .. 99")
+    for priority in priorities:
+        check_fifo(name, priority)
+
 
 def _threads() -> list[int]:
     """Thread ids of this process."""
@@ -46,10 +80,7 @@ def fifo_scheduling(priority: int) -> Iterator[None]:
         for tid, (policy, old) in before.items():
             with suppress(PermissionError):  # what was not changed needs no change back
                 _set(tid, policy, old)
-        raise ParameterError(
-            f"parameter 'lockstep.realtime_priority' = {priority}: this user may not use SCHED_FIFO "
-            "(needs CAP_SYS_NICE or an rtprio limit); allowed: 0 (ordinary scheduling)"
-        ) from None
+        raise refused(PRIORITY_PARAMETER, priority) from None
     try:
         yield
     finally:
