@@ -21,6 +21,7 @@ from ck_analysis.bag import BagData, read_bag
 from ck_analysis.schema import versioned
 from ck_analysis.signals import RunSignals, extract_signals, run_params
 from ck_contract.errors import BagError, ParameterError
+from ck_contract.text_table import text_table
 
 IDENTITY = ("bag", "scenario", "drive", "executor", "complete", "steps")
 
@@ -72,13 +73,11 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     header = ["metric", *labels, *(f"Δ {label}" for label in labels[1:])]
     rows = [[name, *map(_cell, row["values"]), *map(_cell, row["differences"][1:])]
             for name, row in comparison["metrics"].items()]
-    widths = [max(len(line[i]) for line in [header, *rows]) for i in range(len(header))]
     lines = [f"run {n + 1}: {run['label']} = {run['bag']} ({run['scenario']}, {run['drive']} drive, "
              f"{run['steps']} steps{'' if run['complete'] else ', INCOMPLETE'})"
              for n, run in enumerate(comparison["runs"])]
     lines.append("Δ: the run's value minus run 1's.")
-    lines += ["  ".join(cell.ljust(widths[0]) if i == 0 else cell.rjust(widths[i]) for i, cell in enumerate(line))
-              for line in [header, *rows]]
+    lines += text_table(header, rows, left_columns=1)
     return "\n".join(lines)
 
 

@@ -47,6 +47,7 @@ from typing import Any
 from tqdm import tqdm
 
 from ck_contract.errors import CkDriveError
+from ck_contract.text_table import text_table
 from ck_drive.machine import describe, machine_facts
 from ck_drive.progress import Progress
 from ck_drive.realtime import check_priorities
@@ -312,9 +313,7 @@ def format_bench(result: dict[str, Any]) -> str:
     """The results of :func:`run_bench` as a text table, with the conditions they were measured in."""
     rows = [_table_row(row) for row in result["results"]]
     titles = list(rows[0]) if rows else []
-    widths = {title: max(len(title), *(len(row[title]) for row in rows)) for title in titles}
-    lines = ["  ".join(title.rjust(widths[title]) for title in titles)]
-    lines += ["  ".join(row[title].rjust(widths[title]) for title in titles) for row in rows]
+    lines = text_table(titles, [[row[title] for title in titles] for row in rows])
     machine, config = result["machine"], result["config"]
     lines.append(
         f"{config['scenario']}, {config['duration_s']:g} s simulated, MCAP on, {config['repeats']} repeats; "

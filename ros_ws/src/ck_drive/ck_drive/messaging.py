@@ -46,6 +46,7 @@ from typing import Any, NamedTuple
 from ck_contract import topics as t
 from ck_contract import wiring
 from ck_contract.errors import CkDriveError
+from ck_contract.text_table import text_table
 
 WARM_UP_STEPS = 100
 """Steps before the timing starts (discovery settling, first allocations)."""
@@ -396,9 +397,7 @@ def format_messaging(result: dict[str, Any]) -> str:
                      spread(runs, "us_per_step", 0), spread(runs, "cpu_us_per_step", 0),
                      spread(runs, "miss_pct", 2) if pace > 0 else "-",
                      spread(runs, "jitter_p99_ms", 3) if pace > 0 else "-"))
-    widths = [max(len(title), *(len(row[i]) for row in rows)) for i, title in enumerate(titles)]
-    lines = ["  ".join(title.rjust(w) for title, w in zip(titles, widths, strict=True))]
-    lines += ["  ".join(cell.rjust(w) for cell, w in zip(row, widths, strict=True)) for row in rows]
+    lines = text_table(titles, rows)
     lines.append(f"messaging patterns, no model, 1 kHz steps ({WARM_UP_STEPS} untimed), median of "
                  f"{result['repeats']} (least-most); {describe(result['machine'])}; pace 1: misses of the plant's "
                  "deadlines (ck_contract.pacing)")
