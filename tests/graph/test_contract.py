@@ -10,7 +10,7 @@ from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import WrenchStamped
-from helpers import launched, printed_domain, run_status
+from helpers import launched, messages_by_topic, printed_domain, run_status
 from mcap.reader import make_reader
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -73,10 +73,11 @@ class HoldPositionMaster:
 
 
 def run_with_outside_master(bag: Path, make_master: Callable[[Context], HoldPositionMaster],
-                            *extra: str) -> tuple[int, str, HoldPositionMaster]:
-    """``step`` with the master ``make_master(context)`` builds in place of ours, spun in this process
-    in the domain the launcher prints; returns the launcher's exit code, its output, and the master."""
-    with launched(bag, "step", extra=("--external", "master", *extra)) as launcher:
+                            *extra: str, executor: str = "processes") -> tuple[int, str, HoldPositionMaster]:
+    """``step`` on ``executor`` with the master ``make_master(context)`` builds in place of ours, spun
+    in this process in the domain the launcher prints; returns the launcher's exit code, its output,
+    and the master."""
+    with launched(bag, "step", extra=("--external", "master", *extra), executor=executor) as launcher:
         context = Context()
         rclpy.init(context=context, domain_id=printed_domain(launcher))
         try:
@@ -108,3 +109,21 @@ def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -
                     for _s, _c, m in make_reader(f).iter_messages(topics=["/ck/master/torque_command"])]
     assert recorded == master.torques_Nm
     assert max(abs(x) for x in recorded) > 0.0
+
+
+def test_an_outside_master_in_a_composed_run_gives_the_bag_of_a_processes_run(tmp_path: Path) -> None:
+    """The rest of the graph in one process (composed) or in one process per node: the same
+    outside master gives the same messages on every topic, its own as it sent them."""
+    bags = {}
+    for executor in ("composed", "processes"):
+        bags[executor] = tmp_path / f"{executor}.mcap"
+        code, output, master = run_with_outside_master(bags[executor], HoldPositionMaster, executor=executor)
+        assert code == 0, output
+        assert "waiting for the outside node 'master'" in output
+        assert run_status(bags[executor])["complete"] == "true"
+        assert len(master.torques_Nm) == int(run_status(bags[executor])["n_steps"])
+    composed, processes = (messages_by_topic(bags[e]) for e in ("composed", "processes"))
+    assert sorted(composed) == sorted(processes)
+    for topic, messages in processes.items():
+        if not topic.endswith(("pacing", "parameter_changes")):
+            assert composed[topic] == messages, topic

@@ -96,8 +96,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     _json_arg(run, "the summary")
     run.add_argument("--external", metavar="NODE", action="append", default=[],
-                     help="processes: do not start NODE (plant, injector, dob, master, slave); wait for an outside "
-                          "node in its place (docs/contract.md); repeatable")
+                     help="composed, processes: do not start NODE (plant, injector, dob, master, slave); wait "
+                          "for an outside node in its place (docs/contract.md); repeatable")
     run.add_argument("--from-bag", metavar="BAG", help="rerun the run recorded in BAG: its scenario, drive, "
                                                        "parameters and live parameter changes (--set still applies)")
     run.add_argument("--launch-file", metavar="FILE", help="processes: start the nodes this launch file lists "

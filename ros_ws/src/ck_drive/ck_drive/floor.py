@@ -98,7 +98,8 @@ def run_composed_floor(spec: RunSpec, writer: BagWriter, progress: Progress) -> 
     from ck_drive.graph import run_composed
 
     return run_composed(
-        spec, writer, progress, lambda **kw: [floor_node(role, **kw) for role in wiring.MODEL_NODES]
+        spec, writer, progress,
+        lambda external=(), **kw: [floor_node(role, **kw) for role in wiring.MODEL_NODES if role not in external]
     )
 
 

@@ -14,7 +14,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -186,23 +186,26 @@ def model_node_classes() -> dict[str, type[LockstepNode]]:
             t.SLAVE_NODE: SlaveNode}
 
 
-def model_nodes(**node_kwargs: Any) -> list[LockstepNode]:
-    """The five model nodes of the graph."""
-    return [cls(**node_kwargs) for cls in model_node_classes().values()]
+def model_nodes(external: Sequence[str] = (), **node_kwargs: Any) -> list[LockstepNode]:
+    """The model nodes of the graph but the ``external`` roles (started outside the run)."""
+    return [cls(**node_kwargs) for role, cls in model_node_classes().items() if role not in external]
 
 
 def run_composed(
     spec: RunSpec, writer: BagWriter, progress: Progress,
     make_nodes: Callable[..., list[LockstepNode]] = model_nodes,
 ) -> int:
-    """All nodes (``make_nodes``, the model nodes by default) and the recorder in this process on
-    one EventsExecutor; returns the steps completed."""
+    """The model nodes (``make_nodes``, given the roles of ``spec.external`` to leave out) and the
+    recorder in this process on one EventsExecutor; returns the steps completed."""
     run = GraphRun(spec, writer, progress)
     try:
+        for role in spec.external:
+            print(outside_node_instructions(role, run.lease.domain_id, run.start_timeout_s), file=sys.stderr,
+                  flush=True)
         with ros_context(run.lease, run.params_path) as context:
             kw = {"context": context, "namespace": NAMESPACE}
             recorder = RecorderNode(writer, **kw)
-            nodes = make_nodes(**kw)
+            nodes = make_nodes(external=spec.external, **kw)
             executor = EventsExecutor(context=context)
             for n in [recorder, *nodes]:
                 executor.add_node(n)

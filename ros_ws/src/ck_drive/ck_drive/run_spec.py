@@ -203,8 +203,9 @@ def prepare(
     for role in external:
         if role not in MODEL_NODES:
             raise ParameterError(f"--external {role!r}; allowed: one of {', '.join(MODEL_NODES)}")
-        if executor != "processes":
-            raise ParameterError(f"--external {role!r} with executor {executor!r}; allowed: executor 'processes'")
+        if executor == "direct":
+            raise ParameterError(f"--external {role!r} with executor {executor!r}; allowed: executor 'composed' "
+                                 "or 'processes'")
     if launch_file is not None and (executor != "processes" or not Path(launch_file).is_file()):
         raise ParameterError(f"launch file {str(launch_file)!r}; allowed: an existing file, with executor 'processes'")
     if drive is not None and drive not in DRIVES:

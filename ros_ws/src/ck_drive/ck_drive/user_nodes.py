@@ -12,7 +12,7 @@ says why it is incomplete.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from ck_contract.errors import CkDriveError, ParameterError
@@ -81,14 +81,16 @@ def _build(role: str, cls: type, node_kwargs: dict[str, Any]) -> LockstepNode:
 
 
 def node_factory(classes: NodeClasses) -> Callable[..., list[LockstepNode]]:
-    """``make_nodes`` for :func:`ck_drive.graph.run_composed`: the model nodes, ``classes`` in
-    place of theirs."""
+    """``make_nodes`` for :func:`ck_drive.graph.run_composed`: the model nodes but the ``external``
+    roles, ``classes`` in place of theirs."""
     from ck_drive.graph import model_node_classes
 
-    def make_nodes(**node_kwargs: Any) -> list[LockstepNode]:
+    def make_nodes(external: Sequence[str] = (), **node_kwargs: Any) -> list[LockstepNode]:
         nodes: list[LockstepNode] = []
         try:
             for role, ours in model_node_classes().items():
+                if role in external:
+                    continue
                 cls = classes.get(role)
                 nodes.append(ours(**node_kwargs) if cls is None else _build(role, cls, node_kwargs))
         except BaseException:
