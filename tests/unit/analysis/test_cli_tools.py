@@ -105,6 +105,7 @@ def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], 
     assert done.returncode == 0, done.stderr
     doc = json.loads((tmp_path / "a.json").read_text(encoding="utf-8"))
     assert doc["schema_version"] == 1 and doc["tracking"] == ckdrive.analyze(bags[0]).metrics["tracking"]
+    assert next(iter(doc)) == "schema_version"  # the first field, as docs/metrics.md says
 
 
 def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
@@ -114,6 +115,7 @@ def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
     done = ckdrive_cli(*args)
     assert done.returncode == 0, done.stderr
     assert "ckdrive bench" in done.stderr and "2/2" in done.stderr
-    assert json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))["schema_version"] == 1
+    bench = json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))
+    assert bench["schema_version"] == 1 and next(iter(bench)) == "schema_version"
     quiet = ckdrive_cli(*args, "--no-progress")
     assert quiet.returncode == 0 and "ckdrive bench" not in quiet.stderr

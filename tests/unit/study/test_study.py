@@ -3,6 +3,7 @@ the local pool, without bags and on a 2-worker Dask LocalCluster; a tripped run 
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -76,7 +77,8 @@ def test_each_run_is_a_row_from_its_own_bag(with_bags: Path) -> None:
     plots = {p.name for p in (with_bags / "plots").iterdir()}
     assert {"hist_tracking.max_abs_error_um.png", "scatter_tracking.in_position_time_ms.png",
             "tornado_step_dual_tracking.in_position_time_ms.png"} <= plots
-    assert (with_bags / "summary.json").is_file()
+    summary = json.loads((with_bags / "summary.json").read_text(encoding="utf-8"))
+    assert next(iter(summary)) == "schema_version" and summary["schema_version"] == 1
 
 
 def test_an_interrupted_study_resumes_with_the_runs_it_lacks(with_bags: Path, spec_file: Path) -> None:

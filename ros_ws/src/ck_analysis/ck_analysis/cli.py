@@ -193,7 +193,8 @@ def _parser() -> argparse.ArgumentParser:
 def _write_json(path: str, document: dict) -> None:
     from ck_analysis.schema import versioned
 
-    Path(path).write_text(json.dumps(versioned(document), indent=2, sort_keys=True), encoding="utf-8")
+    sorted_keys = json.loads(json.dumps(document, sort_keys=True))  # keys sorted at every level
+    Path(path).write_text(json.dumps(versioned(sorted_keys), indent=2), encoding="utf-8")
 
 
 def _cmd_run(a: argparse.Namespace) -> int:

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from ck_analysis.paper import _json_safe
+from ck_analysis.schema import versioned
 from ck_analysis.study import engines, table
 from ck_analysis.study.plots import write_plots
 from ck_analysis.study.spec import Case, StudySpec, plan
@@ -144,7 +145,7 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
         summary["notes"].append(f"{len(rows) - len(mine)} rows of the table belong to another plan: kept, "
                                 "left out of this summary")
     figures = write_plots(spec, mine, summary, out_dir / "plots") if plots else []
-    text = json.dumps(_json_safe(summary), indent=2, allow_nan=False)
+    text = json.dumps(versioned(_json_safe(summary)), indent=2, allow_nan=False)
     try:
         (out_dir / "summary.json").write_text(text, encoding="utf-8")
     except OSError as exc:
