@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -49,6 +50,13 @@ def run_env() -> dict[str, str]:
     """This process's environment without a ROS domain or discovery range: a run started with it
     leases a free domain, as it does for a user who set none."""
     return {k: v for k, v in os.environ.items() if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+
+
+def free_port() -> int:
+    """A TCP port of 127.0.0.1 free at the time of the call."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
 
 
 def start_run(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,

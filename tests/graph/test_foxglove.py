@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 import websockets
-from helpers import CKDRIVE, launched, messages_by_topic, run_env
+from helpers import CKDRIVE, free_port, launched, messages_by_topic, run_env
 
 from ck_contract import cdr, pacing
 from ck_contract import topics as t
@@ -23,12 +23,6 @@ from ck_drive.direct import resolved
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk servers speak (the ws-protocol of foxglove.websocket.v1)
 MESSAGE_DATA = 0x01
 WANTED = 20  # messages to receive before disconnecting
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 RUN_TOPICS = frozenset({resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC)})
@@ -121,7 +115,7 @@ def test_play_serves_a_bag_to_foxglove(tmp_path: Path) -> None:
     port = free_port()
     topics = frozenset({resolved(spec.name) for spec in t.TOPICS})
     player = subprocess.Popen([CKDRIVE, "play", str(bag), "--rate", "0.2", "--delay", "1", "--foxglove", str(port)],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env())
     try:
         channels, received = asyncio.run(watch(port, resolved(t.SLAVE_MESH_FORCE), topics))
         _out, err = player.communicate(timeout=60)

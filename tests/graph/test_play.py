@@ -9,14 +9,16 @@ from pathlib import Path
 
 import pytest
 import rclpy
-from helpers import CKDRIVE, messages_by_topic
+from helpers import CKDRIVE, free_port, messages_by_topic, run_env
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from test_user_domain import WATCHED_TOPIC, Watcher
 
 from ck_contract import messages
 from ck_contract import topics as t
 from ck_drive.direct import resolved
+from ck_drive.domains import DomainLease
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute
 
@@ -34,7 +36,7 @@ def test_a_subscriber_gets_every_message_of_the_chosen_topics_in_order(
     bag: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     player = subprocess.Popen([CKDRIVE, "play", str(bag), "--rate", "5", "--delay", str(DELAY_S), "--topics", *CHOSEN],
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env())
     try:
         first = player.stdout.readline().strip() if player.stdout else ""
         assert first.startswith("domain: "), (first, player.stderr.read() if player.stderr else "")
@@ -90,3 +92,36 @@ def test_a_file_that_is_not_mcap_is_refused(tmp_path: Path) -> None:
     assert done.stderr.strip() == (
         f"error: bag {str(fake)!r} is not an MCAP file; allowed: a .mcap bag that ckdrive run wrote")
     assert sorted(tmp_path.iterdir()) == [fake]
+
+
+def test_the_player_talks_in_the_users_domain_to_a_subscriber_already_listening(bag: Path) -> None:
+    """As ``ros2 bag play``: ROS_DOMAIN_ID set, the player uses that domain, so a tool started
+    before it (rqt, PlotJuggler, a node under development) hears it."""
+    free = DomainLease()
+    domain_id = free.domain_id
+    free.release()  # the player takes it
+    watcher = Watcher(domain_id)
+    try:
+        done = subprocess.run(
+            [CKDRIVE, "play", str(bag), "--rate", "5", "--delay", "4", "--topics", WATCHED_TOPIC],
+            env={**run_env(), "ROS_DOMAIN_ID": str(domain_id)}, capture_output=True, text=True, timeout=120)
+    finally:
+        time.sleep(1.0)  # the last messages in flight
+        received = watcher.stop()
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[0].startswith(f"domain: {domain_id} "), done.stdout
+    assert received == len(messages_by_topic(bag)[WATCHED_TOPIC])
+
+
+def test_a_busy_users_domain_is_refused_before_anything_starts(bag: Path, tmp_path: Path) -> None:
+    port = free_port()  # the refused player must not serve it
+    lease = DomainLease()
+    try:
+        done = subprocess.run([CKDRIVE, "play", str(bag), "--foxglove", str(port)],
+                              env={**run_env(), "ROS_DOMAIN_ID": str(lease.domain_id)},
+                              capture_output=True, text=True, timeout=60)
+    finally:
+        lease.release()
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines() == [done.stderr.strip()] and "held by another ckdrive run" in done.stderr
+    assert done.stdout == ""  # no domain announced, no Foxglove server started

@@ -261,18 +261,23 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
 
 
 def _cmd_play(a: argparse.Namespace) -> int:
+    from ck_drive.domains import DomainLease
     from ck_drive.play import Bag, PlayOptions, play
 
     options = PlayOptions(rate=a.rate, topics=a.topics, loop=a.loop, clock_Hz=a.clock, delay_s=a.delay)
     options.check()
     bag = Bag(a.bag)
     bag.select(a.topics)  # a bad bag or topic is refused before the server starts
-    taps = _foxglove_tap(a.foxglove, bag.parameters() if a.foxglove is not None else None)
+    lease = DomainLease.for_environment()  # so is a bad or busy ROS_DOMAIN_ID
     try:
-        played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True))
+        taps = _foxglove_tap(a.foxglove, bag.parameters() if a.foxglove is not None else None)
+        try:
+            played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True), lease=lease)
+        finally:
+            for tap in taps:
+                tap.close()
     finally:
-        for tap in taps:
-            tap.close()
+        lease.release()
     print(f"played {played} messages")
     return 0
 

@@ -26,6 +26,7 @@ from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
 from ck_contract.log_dir import use_log_dir
 from ck_drive.bag_writer import MAGIC
+from ck_drive.domains import DomainLease
 from ck_drive.taps import Tap
 
 CLOCK_TYPE = t.CLOCK_MSG
@@ -188,15 +189,15 @@ def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Pu
 
 
 def play(
-    path: str | Path, options: PlayOptions, taps: Sequence[Tap] = (), announce: Callable[[str], None] = print
+    path: str | Path, options: PlayOptions, taps: Sequence[Tap] = (), announce: Callable[[str], None] = print,
+    lease: DomainLease | None = None,
 ) -> int:
-    """Play the bag at ``path`` in a domain of its own (printed through ``announce``); returns the
+    """Play the bag at ``path`` in the domain of ``lease`` (default: the one a run would take,
+    ``ROS_DOMAIN_ID`` when set, else a free one; printed through ``announce``); returns the
     messages played. Bad options and bags are refused before any node starts."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
-
-    from ck_drive.domains import DomainLease
 
     options.check()
     bag = Bag(path)
@@ -204,7 +205,8 @@ def play(
     if options.clock_Hz is not None:
         chosen = [topic for topic in chosen if topic.name != t.CLOCK]
     classes = {topic.name: message_class(topic.msg_type) for topic in chosen}
-    lease = DomainLease()
+    own_lease = lease is None
+    lease = DomainLease.for_environment() if lease is None else lease
     context = Context()
     try:
         os.environ.update(lease.env())
@@ -246,4 +248,5 @@ def play(
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-        lease.release()
+        if own_lease:
+            lease.release()
