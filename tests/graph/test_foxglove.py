@@ -107,6 +107,23 @@ def test_a_port_in_use_is_refused_before_the_run(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
 
 
+def test_the_port_a_viewer_just_left_serves_the_next_run(tmp_path: Path) -> None:
+    """The server closes a viewer's connection first, so its end stays in TIME-WAIT for a minute:
+    the port is free all the same (no socket listens on it), and the next run takes it."""
+    port = free_port()
+    with launched(tmp_path / "first.mcap", "step", extra=("--pace", "0.5", "--foxglove", str(port)),
+                  executor="direct") as launcher:
+        asyncio.run(watch(port, resolved(t.PLANT_STATE)))
+        _out, err = launcher.communicate(timeout=120)
+        assert launcher.returncode == 0, err
+    with socket.socket() as plain, pytest.raises(OSError):
+        plain.bind(("127.0.0.1", port))  # TIME-WAIT: what a bind without SO_REUSEADDR refuses
+    done = subprocess.run([CKDRIVE, "run", "step", "--bag", str(tmp_path / "next.mcap"), "--no-progress",
+                           "--foxglove", str(port)], capture_output=True, text=True, timeout=120, env=run_env())
+    assert done.returncode == 0, done.stderr
+    assert f"foxglove: ws://127.0.0.1:{port}" in done.stdout
+
+
 def test_play_serves_a_bag_to_foxglove(tmp_path: Path) -> None:
     bag = tmp_path / "step.mcap"
     made = subprocess.run([CKDRIVE, "run", "step", "--bag", str(bag), "--no-progress"], capture_output=True, text=True,

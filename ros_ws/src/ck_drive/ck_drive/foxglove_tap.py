@@ -35,6 +35,9 @@ def check_port(host: str, port: int) -> None:
     if not 1 <= port <= 65535:
         raise FoxgloveError(f"--foxglove port {port}; allowed: 1..65535")
     probe = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    # As a server binds: a port whose last connection is in TIME-WAIT (a viewer that just left) is
+    # free; one another socket listens on is not.
+    probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         probe.bind((host, port))
     except OSError as exc:
