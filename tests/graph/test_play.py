@@ -73,6 +73,16 @@ def test_a_subscriber_gets_every_message_of_the_chosen_topics_in_order(
         assert received[topic] == [data for _, data in recorded[topic]], topic
 
 
+def test_topics_are_chosen_by_full_or_relative_name(bag: Path) -> None:
+    done = subprocess.run([CKDRIVE, "play", str(bag), "--rate", "1000", "--topics", "plant/joint_states",
+                           resolved(t.MASTER_TORQUE), "master/torque_command"],
+                          capture_output=True, text=True, timeout=60, env=run_env())
+    assert done.returncode == 0, done.stderr
+    recorded = messages_by_topic(bag)
+    count = len(recorded[resolved(t.PLANT_STATE)]) + len(recorded[resolved(t.MASTER_TORQUE)])
+    assert f"{count} messages on 2 topics" in done.stdout and f"played {count} messages" in done.stdout
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (("--topics", "/ck/nope"), "--topics '/ck/nope': no such topic"),
     (("--rate", "0"), "--rate 0.0; allowed: a number > 0"),

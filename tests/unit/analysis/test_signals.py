@@ -7,9 +7,10 @@ import json
 import numpy as np
 import pytest
 
-from ck_analysis.signals import extract_signals, find_topic, run_info, run_params, scenario_analysis
+from ck_analysis.signals import extract_signals, run_info, run_params, scenario_analysis
 from ck_contract import topics as t
 from ck_contract.errors import BagError, ScenarioError
+from ck_contract.topics import find_topic
 
 from .synthetic import PERIOD_S, THERMAL_M, fake_bag, run_arrays
 

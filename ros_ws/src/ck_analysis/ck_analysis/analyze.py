@@ -26,7 +26,6 @@ from ck_analysis.signals import (
     OPTIONAL_TOPICS,
     RunSignals,
     extract_signals,
-    find_topic,
     followed_reference_m,
     run_info,
     run_params,
@@ -39,6 +38,7 @@ from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioE
 from ck_contract.pacing import status_summary
 from ck_contract.params import Params
 from ck_contract.timebase import period_ns
+from ck_contract.topics import find_topic
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
 GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning")

@@ -117,7 +117,9 @@ def _parser() -> argparse.ArgumentParser:
     pl = command("play", "publish a bag's messages on their topics, as ros2 bag play does")
     pl.add_argument("bag", help="the MCAP file to play")
     pl.add_argument("--rate", type=float, default=1.0, help="times real time")
-    pl.add_argument("--topics", nargs="+", metavar="TOPIC", help="only these topics (default: all)")
+    pl.add_argument("--topics", nargs="+", metavar="TOPIC",
+                    help="only these topics, by full name (/ck/plant/joint_states) or relative to the run's "
+                         "namespace (plant/joint_states) (default: all)")
     pl.add_argument("--loop", action="store_true", help="play again from the start when done")
     pl.add_argument("--clock", nargs="?", type=float, const=40.0, metavar="HZ",
                     help="publish /clock from the playback time (40 Hz without HZ) instead of the recorded one")

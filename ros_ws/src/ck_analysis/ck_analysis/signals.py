@@ -19,6 +19,7 @@ from ck_contract import topics as t
 from ck_contract.errors import BagError, ScenarioError
 from ck_contract.params import RENAMED, SCHEMA, Params, default_values, parse_params_text, validate
 from ck_contract.timebase import period_ns
+from ck_contract.topics import find_topic
 from ck_master_ctrl_pkg.thermal_compensation import ThermalCompensation
 from ck_master_ctrl_pkg.trajectory import RefSample
 
@@ -61,17 +62,6 @@ class RunSignals:
     def steps(self) -> int:
         """Number of complete control steps."""
         return int(self.time_s.size)
-
-
-def find_topic(topics: dict[str, Any], name: str) -> str | None:
-    """The bag key of contract topic ``name`` (exact, or ending with ``/name``); ``None`` if absent.
-
-    Raises :class:`BagError` when several namespaces hold the topic.
-    """
-    keys = [key for key in topics if key == name or key.endswith("/" + name)]
-    if len(keys) > 1:
-        raise BagError(f"bag holds topic {name!r} under several namespaces: {', '.join(sorted(keys))}")
-    return keys[0] if keys else None
 
 
 def _column(series: Any, field: str, joint: str, topic: str) -> np.ndarray:

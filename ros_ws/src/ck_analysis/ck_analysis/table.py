@@ -22,10 +22,11 @@ from pathlib import Path
 import numpy as np
 
 from ck_analysis.bag import BagData, ClockSeries, JointStateSeries, WrenchSeries
-from ck_analysis.signals import find_topic, run_params
+from ck_analysis.signals import run_params
 from ck_contract import topics as t
 from ck_contract.errors import BagError
 from ck_contract.timebase import period_ns
+from ck_contract.topics import find_topic
 
 STEP = "step"
 TIME = "time_s"

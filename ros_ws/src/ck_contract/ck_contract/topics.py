@@ -1,11 +1,16 @@
 """Topic names, joint names, frame ids and QoS of the drive graph: defined once, here.
 
-Pure data (no rclpy): :mod:`ck_contract.qos` turns :data:`QOS` into rclpy profiles.
+Pure data (no rclpy), and :func:`find_topic` to look a topic up by its relative name;
+:mod:`ck_contract.qos` turns :data:`QOS` into rclpy profiles.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
+
+from ck_contract.errors import BagError
 
 # Joint names in sensor_msgs/JointState messages.
 MASTER_MOTOR = "master_motor"
@@ -93,3 +98,15 @@ class QosSpec:
 
 
 QOS = QosSpec()
+
+
+def find_topic(topics: Mapping[str, Any], name: str) -> str | None:
+    """The key of ``topics`` (a bag's, by full name) holding topic ``name``: exact, or ending with
+    ``/name`` (a relative name in the run's namespace); ``None`` if absent.
+
+    Raises :class:`ck_contract.errors.BagError` when several namespaces hold the topic.
+    """
+    keys = [key for key in topics if key == name or key.endswith("/" + name)]
+    if len(keys) > 1:
+        raise BagError(f"bag holds topic {name!r} under several namespaces: {', '.join(sorted(keys))}")
+    return keys[0] if keys else None

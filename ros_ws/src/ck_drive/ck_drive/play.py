@@ -95,14 +95,18 @@ class Bag:
         return dict(parse_params_text(text, source=f"of bag {str(self.path)!r}")) if text else {}
 
     def select(self, names: Sequence[str] | None) -> list[PlayedTopic]:
-        """The topics ``names`` (all when None); :class:`BagError` naming one the bag lacks."""
+        """The topics ``names`` (all when None), each by its full name or its name relative to the
+        run's namespace (``plant/joint_states``); :class:`BagError` naming one the bag lacks."""
         if names is None:
             return list(self.topics.values())
+        keys = []
         for name in names:
-            if name not in self.topics:
+            key = name if name in self.topics else None if name.startswith("/") else t.find_topic(self.topics, name)
+            if key is None:
                 raise BagError(f"--topics {name!r}: no such topic in {str(self.path)!r}; "
                                f"allowed: {', '.join(sorted(self.topics))}")
-        return [self.topics[name] for name in dict.fromkeys(names)]
+            keys.append(key)
+        return [self.topics[key] for key in dict.fromkeys(keys)]
 
     def messages(self, topics: Sequence[str]) -> Iterator[tuple[str, int, bytes]]:
         """``(topic, log time ns, CDR bytes)`` of the messages of ``topics``, in log-time order."""
