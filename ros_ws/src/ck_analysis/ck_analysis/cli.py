@@ -103,7 +103,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--launch-file", metavar="FILE", help="processes: start the nodes this launch file lists "
                                                            "(default: ck_drive's ckdrive.launch.xml)")
     run.add_argument("--pace", type=float, metavar="FACTOR",
-                     help="wall-clock pace (parameter lockstep.pace): 0 = as fast as possible, 1 = real time")
+                     help="wall-clock pace (parameter lockstep.pace): 0 = as fast as possible, 1 = real time; "
+                          "when not given: lockstep.pace as the parameters say (0 by default)")
     _add_foxglove_arg(run, "serve every recorded topic live to Foxglove")
     _add_param_args(run)
 
