@@ -135,3 +135,13 @@ def test_a_busy_users_domain_is_refused_before_anything_starts(bag: Path, tmp_pa
     assert done.returncode == 1
     assert done.stderr.strip().splitlines() == [done.stderr.strip()] and "held by another ckdrive run" in done.stderr
     assert done.stdout == ""  # no domain announced, no Foxglove server started
+
+
+def test_a_bag_cut_short_is_refused(bag: Path, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
+    done = subprocess.run([CKDRIVE, "play", str(cut)], capture_output=True, text=True, timeout=60, env=run_env())
+    assert done.returncode == 1
+    assert done.stderr.strip() == (f"error: bag {str(cut)!r} is cut short (it does not end as an MCAP file ends: a "
+                                   "run that was killed, a copy that did not finish?); allowed: a closed bag")
+    assert done.stdout == ""  # nothing announced, nothing played

@@ -65,10 +65,15 @@ class Bag:
         try:
             with open(self.path, "rb") as f:
                 head = f.read(len(MAGIC))
+                f.seek(max(0, self.path.stat().st_size - len(MAGIC)))
+                tail = f.read(len(MAGIC))
         except OSError as exc:
             raise BagError(f"bag {str(path)!r} cannot be read: {exc.strerror}") from None
         if head != MAGIC:
             raise BagError(f"bag {str(path)!r} is not an MCAP file; allowed: a .mcap bag that ckdrive run wrote")
+        if tail != MAGIC:  # an MCAP file ends with its magic, after the footer
+            raise BagError(f"bag {str(path)!r} is cut short (it does not end as an MCAP file ends: a run that was "
+                           "killed, a copy that did not finish?); allowed: a closed bag")
         self._make_reader = make_reader
         try:
             with open(self.path, "rb") as f:
