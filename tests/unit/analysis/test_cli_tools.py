@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from mcap.reader import make_reader
 
 import ckdrive
 from ck_analysis.cli import _parser
@@ -119,3 +120,21 @@ def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
     assert bench["schema_version"] == 1 and next(iter(bench)) == "schema_version"
     quiet = ckdrive_cli(*args, "--no-progress")
     assert quiet.returncode == 0 and "ckdrive bench" not in quiet.stderr
+
+
+def test_a_printed_scenario_runs_as_a_scenario_file_and_plays_the_built_in(tmp_path: Path):
+    printed = ckdrive_cli("scenarios", "step")
+    assert printed.returncode == 0, printed.stderr
+    (tmp_path / "my.json").write_text(printed.stdout, encoding="utf-8")
+    assert json.loads(printed.stdout) == builtin_scenario("step")
+    for bag, source in (("file.mcap", ("--scenario-file", tmp_path / "my.json")), ("builtin.mcap", ("step",))):
+        done = ckdrive_cli("run", *source, "--bag", tmp_path / bag, "--no-progress")
+        assert done.returncode == 0, done.stderr
+    with open(tmp_path / "file.mcap", "rb") as a, open(tmp_path / "builtin.mcap", "rb") as b:
+        from_file = [(c.topic, m.log_time, m.data) for _s, c, m in make_reader(a).iter_messages()]
+        built_in = [(c.topic, m.log_time, m.data) for _s, c, m in make_reader(b).iter_messages()]
+    assert from_file == built_in and len(from_file) > 1000
+
+
+def test_an_unknown_scenario_to_print_is_one_error_line():
+    one_error_line(ckdrive_cli("scenarios", "warp"), "'warp'", "reversal_disturbance")

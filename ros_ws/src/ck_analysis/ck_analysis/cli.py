@@ -89,7 +89,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--drive", default=None, help="dual (master + slave preload; when not given, or as the "
                                                   "parameters say) | single (one-motor cascade) | single_pid "
                                                   "(the paper's PID)")
-    run.add_argument("--scenario-file", default=None, metavar="JSON", help="a scenario of your own (replaces SCENARIO)")
+    run.add_argument("--scenario-file", default=None, metavar="JSON",
+                     help="a scenario of your own (replaces SCENARIO; docs/scenarios.md)")
     run.add_argument("--max-steps", type=int, default=None, metavar="N",
                      help="allow a run of up to N steps (when not given: refuse more than 1000000)")
     run.add_argument("--bag", metavar="PATH", help="bag path (default: bags/<scenario>_<drive>_<executor>_<time>.mcap)")
@@ -127,7 +128,9 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("--delay", type=float, default=0.0, metavar="S", help="seconds to wait before each pass")
     _add_foxglove_arg(pl, "also serve the played topics to Foxglove")
 
-    command("scenarios", "list the built-in scenarios")
+    sc = command("scenarios", "list the built-in scenarios, or print one as a --scenario-file to start from")
+    sc.add_argument("name", nargs="?", help=f"print this scenario as JSON (one of: {', '.join(SCENARIO_NAMES)}); "
+                                            "docs/scenarios.md explains its fields")
 
     co = command("compare", "metrics of two or more bags side by side, and their traces overlaid")
     co.add_argument("bags", nargs="+", metavar="BAG", help="two or more MCAP files; the first is the reference")
@@ -285,7 +288,10 @@ def _cmd_play(a: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_scenarios(_a: argparse.Namespace) -> int:
+def _cmd_scenarios(a: argparse.Namespace) -> int:
+    if a.name is not None:
+        print(json.dumps(builtin_scenario(a.name), indent=2))
+        return 0
     for name in SCENARIO_NAMES:
         print(f"{name:22s} {builtin_scenario(name)['summary']}")
     return 0
