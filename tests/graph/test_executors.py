@@ -95,8 +95,8 @@ def test_a_node_alone_says_what_it_waits_for_and_gives_up_at_the_start_timeout()
     assert result.returncode == 1, result.stdout + result.stderr
     waits = [line for line in result.stdout.splitlines() + result.stderr.splitlines()
              if "waiting at the start barrier for" in line]
-    assert 3 <= len(waits) <= 5, waits
+    assert 2 <= len(waits) <= 4, waits  # once a second from WAIT_QUIET_S = 1 s on, until 3.5 s
     assert "a writer on '/ck/master/torque_command' (from 'master')" in waits[-1]
-    assert "readers of '/ck/plant/joint_states' (0 of 4: dob, master, slave, recorder)" in waits[-1]
+    assert "readers of '/ck/plant/joint_states' (0 of 4; missing: dob, master, slave, recorder)" in waits[-1]
     error = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(error) == 1 and "lockstep.start_timeout_s = 3.5 s" in error[0], result.stderr

@@ -48,6 +48,9 @@ RECORDER_WINDOW_STEPS = t.QOS.depth // 2
 """How many steps the plant may run ahead of the recorder: half the writers' KEEP_LAST depth, so
 no sample leaves a writer's history before the recorder has taken it."""
 HOUSEKEEPING_S = 0.05
+WAIT_QUIET_S = 1.0
+"""A node says what it waits for at the start only once it has waited this long (s): a graph that
+comes together at once logs nothing."""
 
 
 class NodeFailure(CkDriveError):
@@ -161,13 +164,22 @@ class LockstepNode(Node):
         missing = []
         for name, pub in self._pubs.items():
             readers = (*wiring.subscribers(name), t.RECORDER_NODE)
-            if pub.get_subscription_count() < len(readers):
-                missing.append(f"readers of {pub.topic_name!r} ({pub.get_subscription_count()} of "
-                               f"{len(readers)}: {', '.join(readers)})")
+            absent = self._absent_readers(pub.topic_name, readers)
+            if absent:
+                missing.append(f"readers of {pub.topic_name!r} ({len(readers) - len(absent)} of {len(readers)}; "
+                               f"missing: {', '.join(absent)})")
         missing += [f"a writer on {sub.topic_name!r} (from {wiring.publisher_of(name)!r})"
                     for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)
                     if sub.get_publisher_count() < 1]
         return missing
+
+    def _absent_readers(self, topic: str, readers: tuple[str, ...]) -> list[str]:
+        """The nodes of ``readers`` with no subscription on ``topic`` in this node's namespace (a
+        subscriber of another name, a viewer say, stands for none of them)."""
+        namespace = self.get_namespace()
+        present = {info.node_name for info in self.get_subscriptions_info_by_topic(topic)
+                   if info.node_namespace == namespace}
+        return [reader for reader in readers if reader not in present]
 
     def matched(self) -> bool:
         """True when every output has all its readers (model nodes + recorder) and every input a writer."""
@@ -279,8 +291,9 @@ class LockstepNode(Node):
         return [(name, wiring.publisher_of(name)) for name in self._gate.missing(k)]
 
     def log_waiting(self) -> None:
-        """Before the first step, log (at most once a second) exactly what this node waits for."""
-        if self.step > 0:
+        """Before the first step, once it has waited :data:`WAIT_QUIET_S`, log (at most once a
+        second) exactly what this node waits for."""
+        if self.step > 0 or time.monotonic() - self._waiting_since < WAIT_QUIET_S:
             return
         if not self._announced:
             what = "; ".join(self.unmatched())
