@@ -52,8 +52,8 @@ class LateMaster(MasterNode):
             super().publish_joints(topic, k, fields)
 
 
-def nodes_with_late_master(**kw: Any) -> list[Any]:
-    nodes = model_nodes(**kw)
+def nodes_with_late_master(external: tuple[str, ...] = (), **kw: Any) -> list[Any]:
+    nodes = model_nodes(external, **kw)
     for n in nodes:
         if n.role == t.MASTER_NODE:
             n.destroy_node()
