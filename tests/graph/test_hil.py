@@ -1,4 +1,4 @@
-"""Hardware in the loop: a processes run at --pace 1 with an outside master (rclpy and message
+"""Hardware in the loop: a processes or composed run at --pace 1 with an outside master (rclpy and message
 types only, as in test_contract) that answers some steps late on purpose. With ``wait`` the run
 is bit-identical to an unpaced lockstep run of the same law; with ``hold`` it keeps real time and
 the bag says which steps were held."""
@@ -8,6 +8,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import pytest
 from helpers import messages_by_topic, run_status
 from rclpy.context import Context
 from sensor_msgs.msg import JointState
@@ -38,14 +39,17 @@ def model_topics(path: Path) -> dict[str, list[tuple[int, bytes]]]:
     return {k: v for k, v in messages_by_topic(path).items() if not k.endswith(("pacing", "parameter_changes"))}
 
 
-def test_a_late_outside_master_keeps_the_lockstep_exact_with_wait_and_real_time_with_hold(tmp_path: Path) -> None:
+@pytest.mark.parametrize("executor", ["processes", "composed"])
+def test_a_late_outside_master_keeps_the_lockstep_exact_with_wait_and_real_time_with_hold(
+    tmp_path: Path, executor: str
+) -> None:
     exact = tmp_path / "exact.mcap"
-    code, err, _ = run_with_outside_master(exact, lambda c: LateMaster(c, late=False))
+    code, err, _ = run_with_outside_master(exact, lambda c: LateMaster(c, late=False), executor=executor)
     assert code == 0, err
 
     waited = tmp_path / "wait.mcap"
     code, err, _ = run_with_outside_master(waited, lambda c: LateMaster(c, late=True), "--pace", "1",
-                                           "--set", "lockstep.on_deadline_miss=wait")
+                                           "--set", "lockstep.on_deadline_miss=wait", executor=executor)
     assert code == 0, err
     status = run_status(waited)
     assert status["complete"] == "true" and int(status["pacing_deadline_misses"]) >= 2, status
@@ -53,7 +57,7 @@ def test_a_late_outside_master_keeps_the_lockstep_exact_with_wait_and_real_time_
 
     held = tmp_path / "hold.mcap"
     code, err, _ = run_with_outside_master(held, lambda c: LateMaster(c, late=True), "--pace", "1",
-                                           "--set", "lockstep.on_deadline_miss=hold")
+                                           "--set", "lockstep.on_deadline_miss=hold", executor=executor)
     assert code == 0, err
     status = run_status(held)
     assert status["complete"] == "true", status
