@@ -138,3 +138,17 @@ def test_a_printed_scenario_runs_as_a_scenario_file_and_plays_the_built_in(tmp_p
 
 def test_an_unknown_scenario_to_print_is_one_error_line():
     one_error_line(ckdrive_cli("scenarios", "warp"), "'warp'", "reversal_disturbance")
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (("run", "--foxglove", "abc"), ("ckdrive run", "--foxglove", "'abc'", "ckdrive run --help")),
+    (("bench", "--repeats", "two"), ("ckdrive bench", "--repeats", "'two'")),
+    (("play",), ("ckdrive play", "bag")),
+    (("warp",), ("'warp'", "choose from")),
+])
+def test_a_usage_error_is_one_line_with_exit_code_2(tmp_path: Path, args: tuple[str, ...], words: tuple[str, ...]):
+    done = subprocess.run([CKDRIVE, *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), done.stderr
+    assert all(w in lines[0] for w in words), lines[0]
+    assert done.stdout == "" and list(tmp_path.iterdir()) == []

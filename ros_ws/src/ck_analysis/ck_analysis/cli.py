@@ -12,7 +12,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
@@ -38,6 +38,14 @@ class _HelpFormatter(argparse.HelpFormatter):
                 shown = "%(default)s"
             return f"{text} (default: {shown})"
         return text
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, its usage errors on one line (as every other bad input) with exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``message`` on one line, naming the command and where its options are listed; exit 2."""
+        self.exit(EXIT_USAGE, f"error: {self.prog}: {message} ({self.prog} --help lists what each option takes)\n")
 
 
 def _add_param_args(p: argparse.ArgumentParser) -> None:
@@ -73,8 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     from ck_drive.run_spec import EXECUTORS
     from ck_drive.version import __version__
 
-    ap = argparse.ArgumentParser(prog="ckdrive", description=__doc__.splitlines()[0].replace("``", ""),
-                                 formatter_class=_HelpFormatter)
+    ap = _Parser(prog="ckdrive", description=__doc__.splitlines()[0].replace("``", ""), formatter_class=_HelpFormatter)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
