@@ -14,6 +14,7 @@ import foxglove.layouts as fl
 
 from ck_contract import pacing
 from ck_contract import topics as t
+from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
 
 NAMESPACE = "/ck"
 ERROR_TOPIC = "/ckdrive/position_error"
@@ -90,7 +91,8 @@ def _force(name: str) -> str:
 
 def layout() -> fl.Layout:
     """Four plots (position error; mesh forces and preload; cutting force and DOB estimate;
-    torque commands), the run's events (the paced plant's reports) and its parameters (live)."""
+    torque commands), the run's events (the paced plant's reports, the live parameter changes)
+    and its parameters (live)."""
     plots = [
         _plot("Position error", "µm", [(f"{ERROR_TOPIC}.servo_error_um", "servo error (scale)"),
                                         (f"{ERROR_TOPIC}.tool_error_um", "tool error")]),
@@ -107,6 +109,8 @@ def layout() -> fl.Layout:
             topic_to_render=topic(pacing.PACING_TOPIC), selected_name=pacing.REPORT_NAME, selected_hardware_id=""))),
         fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(config=fl.RawMessagesConfig(
             topic_path=topic(pacing.PACING_TOPIC), expansion="all"))),
+        fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(title="Parameter changes", config=fl.RawMessagesConfig(
+            topic_path=topic(PARAMETER_CHANGES_TOPIC), expansion="all"))),
         fl.SplitItem(proportion=1, content=fl.ParametersPanel(title="Run parameters")),
     ])
     grid = fl.SplitContainer(direction="column", items=[
