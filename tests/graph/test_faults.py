@@ -53,7 +53,7 @@ def test_signal_to_the_launcher_stops_every_process(tmp_path: Path, sig: signal.
         kids = wait_for_nodes(launcher, bag)
         launcher.send_signal(sig)
         _out, err = launcher.communicate(timeout=15.0)
-        assert launcher.returncode == 1, err
+        assert launcher.returncode == 128 + sig, err  # as a shell reports a job a signal ended
         assert err.startswith("error: run failed: ") and err.count("\n") == 1, err
         assert sig.name in err, err
         check_incomplete_bag(bag, sig.name)
@@ -69,7 +69,7 @@ def test_sigterm_stops_a_direct_run_with_a_closed_bag(tmp_path: Path) -> None:
         wait_for_nodes(launcher, bag, n=0)
         launcher.send_signal(signal.SIGTERM)
         _out, err = launcher.communicate(timeout=15.0)
-    assert launcher.returncode == 1, err
+    assert launcher.returncode == 128 + signal.SIGTERM, err
     assert err.startswith("error: run failed: interrupted by SIGTERM") and err.count("\n") == 1, err
     check_incomplete_bag(bag, "SIGTERM")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"], "no .part is left"

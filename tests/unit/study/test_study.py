@@ -153,7 +153,7 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
     finally:
         study.kill()
         study.wait()
-    assert study.returncode == 1 and stderr.strip().splitlines()[-1] == "error: interrupted by SIGINT"
+    assert study.returncode == 128 + signal.SIGINT and stderr.strip().splitlines()[-1] == "error: interrupted by SIGINT"
     kept = _rows(out)
     assert len(kept) < runs and all(r["complete"] and r["reason"] == "" for r in kept)
     resumed = _study(str(spec), "--out", str(out))

@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 
 from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
-from ck_drive.interrupts import interrupts_raise
+from ck_drive.interrupts import interrupts_raise, signal_exit_code
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -466,7 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return COMMANDS[args.command](args)
     except CkDriveError as exc:
         print(f"error: {one_line(str(exc))}", file=sys.stderr)
-        return EXIT_FAILED
+        return signal_exit_code(exc) or EXIT_FAILED
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130

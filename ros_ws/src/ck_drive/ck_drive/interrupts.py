@@ -14,7 +14,22 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class RunInterrupted(CkDriveError):
-    """The launcher received SIGINT or SIGTERM."""
+    """The launcher received SIGINT or SIGTERM (``signum``; None where a thread was told to stop
+    because the launcher was)."""
+
+    def __init__(self, message: str, signum: int | None = None) -> None:
+        super().__init__(message)
+        self.signum = signum
+
+
+def signal_exit_code(exc: BaseException | None) -> int | None:
+    """128 + the signal that interrupted ``exc`` (it, or an exception it was raised from), the code
+    a shell reports for a process a signal ended; None when no signal did."""
+    while exc is not None:
+        if isinstance(exc, RunInterrupted) and exc.signum is not None:
+            return 128 + exc.signum
+        exc = exc.__cause__
+    return None
 
 
 @contextmanager
@@ -32,7 +47,7 @@ def interrupts_raise() -> Iterator[None]:
     def handler(signum: int, _frame: Any) -> None:
         for s in old:
             signal.signal(s, signal.SIG_IGN)
-        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}")
+        raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}", signum)
 
     old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
     try:
