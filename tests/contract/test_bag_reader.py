@@ -230,7 +230,7 @@ def test_part_file_of_an_unfinished_run_is_read(written, tmp_path):
         (None, BagError, "does not exist"),
         (b"", BagTruncated, "inside its magic"),
         (b"\x89MC", BagTruncated, "inside its magic"),
-        (b"not a bag at all", BagError, "not an MCAP file"),
+        (b"not a bag at all", BagError, r"not an MCAP file \(its first 8 bytes .*\); allowed: an MCAP bag"),
     ],
 )
 def test_unreadable_files(tmp_path, content, error, match):

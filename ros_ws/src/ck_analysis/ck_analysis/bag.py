@@ -144,7 +144,8 @@ def _check(data: bytes) -> _Damage | None:
     if not data.startswith(MAGIC):
         if MAGIC.startswith(data):
             return _Damage(f"bag ends at byte {size}, inside its magic: truncated", cut=True)
-        raise BagError("not an MCAP file (its first 8 bytes are not the MCAP magic)")
+        raise BagError("not an MCAP file (its first 8 bytes are not the MCAP magic); "
+                       "allowed: an MCAP bag (ros2 profile)")
     footer_offset = size - len(MAGIC) - _FOOTER.size
     if footer_offset < len(MAGIC) or not data.endswith(MAGIC):
         return _Damage(f"bag ends at byte {size} before its footer: truncated", cut=True)
