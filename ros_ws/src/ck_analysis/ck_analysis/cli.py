@@ -285,7 +285,7 @@ def _cmd_play(a: argparse.Namespace) -> int:
     try:
         taps = _foxglove_tap(a.foxglove, bag.parameters() if a.foxglove is not None else None)
         try:
-            played = play(a.bag, options, taps, announce=lambda line: print(line, flush=True), lease=lease)
+            played = play(bag, options, lease, taps, announce=lambda line: print(line, flush=True))
         finally:
             for tap in taps:
                 tap.close()

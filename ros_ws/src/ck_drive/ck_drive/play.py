@@ -1,5 +1,6 @@
 """Replay a recorded run as ``ros2 bag play`` does: a bag's messages on their topics, with their
-recorded QoS, in a ROS domain of their own, at ``rate`` times real time.
+recorded QoS, in the ROS domain a run would take (``ROS_DOMAIN_ID`` when set, else a free one),
+at ``rate`` times real time.
 
 Messages go out in log-time order (the bag's log times are sim time: step ``k`` at ``k·T``), each
 as the CDR bytes the bag holds (a serialised publish, nothing decoded), ``(log time - first log
@@ -198,24 +199,20 @@ def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Pu
 
 
 def play(
-    path: str | Path, options: PlayOptions, taps: Sequence[Tap] = (), announce: Callable[[str], None] = print,
-    lease: DomainLease | None = None,
+    bag: Bag, options: PlayOptions, lease: DomainLease, taps: Sequence[Tap] = (),
+    announce: Callable[[str], None] = print,
 ) -> int:
-    """Play the bag at ``path`` in the domain of ``lease`` (default: the one a run would take,
-    ``ROS_DOMAIN_ID`` when set, else a free one; printed through ``announce``); returns the
-    messages played. Bad options and bags are refused before any node starts."""
+    """Play ``bag`` with ``options`` (checked by the caller) in the domain of ``lease`` (the one
+    a run would take: ``DomainLease.for_environment``), printed through ``announce``; returns the
+    messages played."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
-    options.check()
-    bag = Bag(path)
     chosen = bag.select(options.topics)
     if options.clock_Hz is not None:
         chosen = [topic for topic in chosen if topic.name != t.CLOCK]
     classes = {topic.name: message_class(topic.msg_type) for topic in chosen}
-    own_lease = lease is None
-    lease = DomainLease.for_environment() if lease is None else lease
     context = Context()
     try:
         os.environ.update(lease.env())
@@ -234,7 +231,7 @@ def play(
                 if options.clock_Hz is not None:
                     tap.add_topic(t.CLOCK, CLOCK_TYPE)
             announce(f"domain: {lease.domain_id} (to listen: {' '.join(f'{k}={v}' for k, v in lease.env().items())})")
-            announce(f"playing {str(path)!r}: {sum(bag.counts[x.name] for x in chosen)} messages on "
+            announce(f"playing {str(bag.path)!r}: {sum(bag.counts[x.name] for x in chosen)} messages on "
                      f"{len(chosen)} topics at {options.rate:g}x real time{', looping' if options.loop else ''}")
 
             def publish(topic: str, log_ns: int, data: bytes) -> None:
@@ -257,5 +254,3 @@ def play(
             node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-        if own_lease:
-            lease.release()
