@@ -97,6 +97,12 @@ class GraphRun:
         own start), so the launcher is the first to name what never appeared."""
         self.stop = threading.Event()
 
+    def ask_for_outside_nodes(self) -> None:
+        """Tell on stderr what each outside node (``--external``) must do to join the run."""
+        for role in self.spec.external:
+            print(outside_node_instructions(role, self.lease.domain_id, self.start_timeout_s), file=sys.stderr,
+                  flush=True)
+
     def close(self) -> None:
         """Free the domain (unless the caller holds it) and the temporary files."""
         if self._own_lease:
@@ -199,9 +205,7 @@ def run_composed(
     recorder in this process on one EventsExecutor; returns the steps completed."""
     run = GraphRun(spec, writer, progress)
     try:
-        for role in spec.external:
-            print(outside_node_instructions(role, run.lease.domain_id, run.start_timeout_s), file=sys.stderr,
-                  flush=True)
+        run.ask_for_outside_nodes()
         with ros_context(run.lease, run.params_path) as context:
             kw = {"context": context, "namespace": NAMESPACE}
             recorder = RecorderNode(writer, **kw)
@@ -327,9 +331,7 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
         env = {**os.environ, **run.lease.env()}
         if os.environ.get("CKDRIVE_INSTALL_BASE"):
             env.update(install_env(Path(os.environ["CKDRIVE_INSTALL_BASE"])))
-        for role in spec.external:
-            print(outside_node_instructions(role, run.lease.domain_id, run.start_timeout_s), file=sys.stderr,
-                  flush=True)
+        run.ask_for_outside_nodes()
         for node in plan:
             logs[node.name] = Path(run.tmp.name) / f"{node.name}.log"
             with open(logs[node.name], "wb") as log:
