@@ -28,7 +28,7 @@ import sys
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import BinaryIO
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 import zstandard
@@ -243,6 +243,11 @@ class _Chunk:
         self.start_ns = min(self.start_ns, int(log_times_ns.min()))
         self.end_ns = max(self.end_ns, int(log_times_ns.max()))
 
+    def message_counts(self) -> dict[int, int]:
+        """Messages of the chunk per channel id (of every channel with messages in it)."""
+        return {channel_id: len(self.packed.get(channel_id, b"")) // (2 * _INDEX_ENTRY.itemsize) + len(pending) // 2
+                for channel_id, pending in self.indexes.items()}
+
     def message_indexes(self) -> list[tuple[int, bytes]]:
         """``(channel id, MessageIndex record)`` of every channel with messages in the chunk."""
         out = []
@@ -354,6 +359,16 @@ class _IoErrors:
         return False
 
 
+class _Rollback(NamedTuple):
+    """The bag as it was before one chunk was written: where its data section ended, the CRC of
+    that section, how many metadata records it held, and the messages the chunk added per channel id."""
+
+    offset: int
+    data_crc: int
+    metadata_records: int
+    messages: dict[int, int]
+
+
 class BagWriter:
     """Writes one MCAP bag to ``path`` (via ``<path>.part``, renamed on :meth:`close`).
 
@@ -400,15 +415,28 @@ class BagWriter:
         self._data_crc = 0
         self._chunk = _Chunk()
         self._chunk_indexes: list[ChunkIndex] = []
+        self._rollbacks: list[_Rollback] = []  # one per chunk index
         self._metadata_indexes: list[MetadataIndex] = []
         self._schemas: dict[str, Schema] = {}
         self._channel_records: list[ChannelRecord] = []
         self._channels: dict[str, _Channel] = {}
         self._qos_yaml = offered_qos_yaml()
-        with self._io_errors:
-            self._emit(MAGIC + _serialised(Header(profile=PROFILE, library=LIBRARY)))
-            for name, data in records.items():
-                self._add_metadata(name, data)
+        try:
+            with self._io_errors:
+                self._emit(MAGIC + _serialised(Header(profile=PROFILE, library=LIBRARY)))
+                for name, data in records.items():
+                    self._add_metadata(name, data)
+        except BagError as exc:
+            self._remove_part()
+            raise BagError(f"{exc}; no bag was left") from None
+
+    def _remove_part(self) -> None:
+        """Close and delete the ``.part`` file: what it holds is no bag."""
+        if self._file is not None:
+            self._file.close()
+            self._file = None
+        with contextlib.suppress(OSError):
+            os.unlink(self.part_path)
 
     def _open_file(self) -> BinaryIO:
         """The ``.part`` file being written; BagError once the bag is closed."""
@@ -432,11 +460,14 @@ class BagWriter:
         with contextlib.suppress(OSError):
             os.ftruncate(file.fileno(), self._offset)
             file.seek(self._offset)
-        by_id = {channel.id: channel for channel in self._channels.values()}
-        for channel_id, pending in self._chunk.indexes.items():
-            packed_entries = len(self._chunk.packed.get(channel_id, b"")) // (2 * _INDEX_ENTRY.itemsize)
-            by_id[channel_id].sequence -= packed_entries + len(pending) // 2
+        self._forget_messages(self._chunk.message_counts())
         self._chunk = _Chunk()  # schemas and channels are in the summary as well
+
+    def _forget_messages(self, counts: dict[int, int]) -> None:
+        """Take ``counts`` (messages per channel id) off the channels' message counts."""
+        by_id = {channel.id: channel for channel in self._channels.values()}
+        for channel_id, count in counts.items():
+            by_id[channel_id].sequence -= count
 
     def _refuse_after_error(self) -> None:
         if self.write_error is not None:
@@ -467,7 +498,9 @@ class BagWriter:
         for channel_id, index in chunk.message_indexes():
             offsets[channel_id] = start + len(record) + len(indexes)
             indexes += index
+        rollback = _Rollback(start, self._data_crc, len(self._metadata_indexes), chunk.message_counts())
         self._emit(record + indexes)
+        self._rollbacks.append(rollback)
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=chunk.start_ns, message_end_time=chunk.end_ns, chunk_start_offset=start,
             chunk_length=len(record), message_index_offsets=offsets, message_index_length=len(indexes),
@@ -614,11 +647,45 @@ class BagWriter:
         footer = Footer(summary_start=start, summary_offset_start=offsets_start, summary_crc=crc)
         return bytes(body) + _serialised(footer)
 
+    def _write_tail(self, file: BinaryIO, record: dict[str, str]) -> None:
+        """Write the ``run_status`` metadata ``record``, the data end, the summary and the closing
+        magic at once, then sync; on an OSError cut the file back to where the tail began and raise it."""
+        start = self._offset
+        status = _serialised(Metadata(name=RUN_STATUS, metadata=record))
+        self._metadata_indexes.append(MetadataIndex(offset=start, length=len(status), name=RUN_STATUS))
+        data_end = _serialised(DataEnd(data_section_crc=zlib.crc32(status, self._data_crc)))
+        tail = status + data_end + self._summary(start + len(status) + len(data_end)) + MAGIC
+        try:
+            _write_all(file, tail)
+            os.fsync(file.fileno())
+        except OSError:
+            self._metadata_indexes.pop()
+            with contextlib.suppress(OSError):
+                os.ftruncate(file.fileno(), start)
+                file.seek(start)
+            raise
+
+    def _drop_last_chunk(self, file: BinaryIO) -> None:
+        """Give up the last chunk written, and every record after it: cut the file back to where
+        the chunk began and forget its messages."""
+        rollback = self._rollbacks.pop()
+        self._chunk_indexes.pop()
+        with contextlib.suppress(OSError):
+            os.ftruncate(file.fileno(), rollback.offset)
+            file.seek(rollback.offset)
+        self._offset, self._data_crc = rollback.offset, rollback.data_crc
+        del self._metadata_indexes[rollback.metadata_records:]
+        self._forget_messages(rollback.messages)
+
     def close(self, status: Mapping[str, str]) -> Path:
         """Finish the bag and rename it to :attr:`path`, which is returned.
 
         ``status`` becomes the last metadata record, ``run_status``; it must hold ``complete``
-        (``"true"`` or ``"false"``), e.g. with ``reason`` and ``steps``.
+        (``"true"`` or ``"false"``), e.g. with ``reason`` and ``steps``. After a failed write the
+        status says ``complete`` false and gives ``write_error``. When the status and the summary
+        do not fit in what the disk has left, the last chunks are given up, one at a time, until
+        they do: the bag then holds the steps before them, and a ``steps`` entry of the status is
+        brought down to :meth:`complete_steps`.
         """
         file = self._open_file()
         record = _checked_record(RUN_STATUS, status)
@@ -627,16 +694,24 @@ class BagWriter:
         if self.write_error is None:
             with contextlib.suppress(BagError), self._io_errors:  # on failure write_error says why
                 self._finish_chunk()
-        if self.write_error is not None:
-            record.update(complete="false", write_error=str(self.write_error))
-        with self._io_errors:
-            self._add_metadata(RUN_STATUS, record)
-            data_end = _serialised(DataEnd(data_section_crc=self._data_crc))
-            _write_all(file, data_end + self._summary(self._offset + len(data_end)) + MAGIC)
-            os.fsync(file.fileno())
-            file.close()
-            self._file = None
-            self._channels.clear()
+        while True:
+            if self.write_error is not None:
+                record.update(complete="false", write_error=str(self.write_error))
+            try:
+                self._write_tail(file, record)
+                break
+            except OSError as exc:
+                error = _write_error(self.part_path, exc)
+                if not self._rollbacks:
+                    self._remove_part()
+                    raise BagError(f"{error}; no bag was left: the disk has no room for an empty one") from None
+                self.write_error = self.write_error or error
+                self._drop_last_chunk(file)
+                if "steps" in record:
+                    record["steps"] = str(self.complete_steps())
+        file.close()
+        self._file = None
+        self._channels.clear()
         try:
             os.link(self.part_path, self.path)  # never over a bag that appeared meanwhile
         except FileExistsError:
