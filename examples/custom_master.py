@@ -54,8 +54,8 @@ class PiCascadeMaster(ckdrive.LockstepNode):
         torque_Nm = min(max(raw_Nm, -self.limit_Nm), self.limit_Nm)
         if torque_Nm == raw_Nm:
             self.integral_rad_s += self.integral_step * speed_error
-        self.publish_joints(t.MASTER_REFERENCE, k, records.reference(ref))
-        self.publish_joints(t.MASTER_TORQUE, k, records.master_torque(torque_Nm))
+        self.publish_contents(t.MASTER_REFERENCE, k, records.reference(ref))
+        self.publish_contents(t.MASTER_TORQUE, k, records.master_torque(torque_Nm))
 
 
 def main() -> None:

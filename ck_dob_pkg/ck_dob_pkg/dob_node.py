@@ -31,7 +31,7 @@ class DobNode(LockstepNode):
             _effort(inputs[t.MASTER_TORQUE]),
             _effort(inputs[t.SLAVE_TORQUE]),
         )
-        self.publish_wrench(t.DOB_ESTIMATE, k, records.carriage_force(estimate_N))
+        self.publish_contents(t.DOB_ESTIMATE, k, records.carriage_force(estimate_N))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -29,10 +29,10 @@ class MasterNode(LockstepNode):
             state.velocity[PLANT_INDEX[t.MASTER_MOTOR]],
             None if dob is None else dob.force_N[0],
             None if preload is None else preload.force_N[0],
-            inputs[t.BED_TEMPERATURE].position[0],
+            inputs[t.BED_TEMPERATURE].temperature_C,
         )
-        self.publish_joints(t.MASTER_REFERENCE, k, records.reference(ref))
-        self.publish_joints(t.MASTER_TORQUE, k, records.torque_command(t.MASTER_MOTOR, torque_Nm))
+        self.publish_contents(t.MASTER_REFERENCE, k, records.reference(ref))
+        self.publish_contents(t.MASTER_TORQUE, k, records.torque_command(t.MASTER_MOTOR, torque_Nm))
 
 
 def main(args: list[str] | None = None) -> None:

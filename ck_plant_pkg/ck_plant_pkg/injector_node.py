@@ -21,7 +21,7 @@ class InjectorNode(LockstepNode):
     def compute(self, k: int, inputs: dict[str, Any]) -> None:
         """Publish the force of step k."""
         force_N = self.profile.force_N(k, time_s(k, self.period_s))
-        self.publish_wrench(t.CUTTING_FORCE, k, records.carriage_force(force_N))
+        self.publish_contents(t.CUTTING_FORCE, k, records.carriage_force(force_N))
 
 
 def main(args: list[str] | None = None) -> None:

@@ -54,6 +54,7 @@ class PlantOutputs(NamedTuple):
     scale_interpolation_m: float
     scale_noise_m: float
     bed_temperature_C: float
+    bed_temperature_variance_K2: float
 
 
 class DrivePlant:
@@ -211,6 +212,7 @@ class DrivePlant:
             interpolation_m,  # scale_interpolation_m
             noise_m,  # scale_noise_m
             self._thermometer.reading_C(k),  # bed_temperature_C
+            self._thermometer.variance_K2,  # bed_temperature_variance_K2
         )
 
     def energy_J(self) -> dict[str, float]:

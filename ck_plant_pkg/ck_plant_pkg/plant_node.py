@@ -100,12 +100,8 @@ class PlantNode(LockstepNode):
     def publish_outputs(self, k: int) -> None:
         """Publish the plant's outputs at t_k: clock, state, mesh forces, error sources, bed temperature."""
         out = self.plant.outputs(k)
-        self.publish_clock(k)
-        self.publish_joints(t.PLANT_STATE, k, records.plant_state(out))
-        self.publish_wrench(t.MASTER_MESH_FORCE, k, records.master_mesh(out))
-        self.publish_wrench(t.SLAVE_MESH_FORCE, k, records.slave_mesh(out))
-        self.publish_joints(t.ERROR_SOURCES_TOPIC, k, records.error_sources(out))
-        self.publish_joints(t.BED_TEMPERATURE, k, records.bed_temperature(out))
+        for topic, contents in records.PLANT_OUTPUTS.topics:
+            self.publish_contents(topic, k, None if contents is None else contents(out))
 
     def compute(self, k: int, inputs: dict[str, Any]) -> None:
         """Integrate [t_k, t_k+1] with step k's torque commands and cutting force, publish t_k+1."""

@@ -156,6 +156,9 @@ class BedThermometer:
         self._resolution_K = float(resolution_K)
         self._noise = StepNoise(seed, STREAM_TEMPERATURE_NOISE)
         self.lagged_C = 0.0
+        self.variance_K2 = self._noise_K ** 2 + self._resolution_K ** 2 / 12.0
+        """Variance (K²) of a reading about the lagged temperature: the noise's, plus the rounding's
+        (that of an error uniform over one resolution step)."""
 
     def reset(self, temperature_C: float) -> None:
         """The sensor settled at the bed temperature ``temperature_C`` (°C)."""

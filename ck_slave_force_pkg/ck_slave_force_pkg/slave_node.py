@@ -30,8 +30,8 @@ class SlaveNode(LockstepNode):
             None if dob is None else dob.force_N[0],
             None if ref is None else ref.effort[0],
         )
-        self.publish_wrench(t.PRELOAD_COMMAND, k, records.preload(preload_N))
-        self.publish_joints(t.SLAVE_TORQUE, k, records.torque_command(t.SLAVE_MOTOR, torque_Nm))
+        self.publish_contents(t.PRELOAD_COMMAND, k, records.preload(preload_N))
+        self.publish_contents(t.SLAVE_TORQUE, k, records.torque_command(t.SLAVE_MOTOR, torque_Nm))
 
 
 def main(args: list[str] | None = None) -> None:

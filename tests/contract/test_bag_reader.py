@@ -21,7 +21,7 @@ from mcap.reader import make_reader
 from mcap.records import Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
-from ck_analysis.bag import BagData, ClockSeries, JointStateSeries, WrenchSeries, read_bag
+from ck_analysis.bag import BagData, ClockSeries, JointStateSeries, TemperatureSeries, WrenchSeries, read_bag
 from ck_contract import cdr
 from ck_contract import topics as t
 from ck_contract.errors import BagError, BagTruncated
@@ -35,9 +35,10 @@ STATUS = {"complete": "true", "reason": "", "steps": str(STEPS)}
 PLANT = "/ck/plant/joint_states"
 ERRORS = "/ck/plant/error_sources"
 FORCE = "/ck/injector/cutting_force"
-ORDER = ("/clock", PLANT, ERRORS, FORCE)
+BED = "/ck/plant/bed_temperature"
+ORDER = ("/clock", PLANT, ERRORS, FORCE, BED)
 """Topics in the order each step writes them."""
-TYPES = (t.CLOCK_MSG, t.JOINT_STATE, t.JOINT_STATE, t.WRENCH_STAMPED)
+TYPES = (t.CLOCK_MSG, t.JOINT_STATE, t.JOINT_STATE, t.WRENCH_STAMPED, t.TEMPERATURE)
 DAMAGE = settings(max_examples=120, deadline=None)
 
 
@@ -51,6 +52,7 @@ class Written:
     plant: np.ndarray  # [steps, field (position, velocity, effort), joint]
     errors: np.ndarray  # [steps, source]: positions only, velocity and effort left empty
     force: np.ndarray  # [steps, (force, torque), xyz]
+    bed: np.ndarray  # [steps, (temperature, variance)]
     chunk_ends: list[tuple[int, int]]  # (offset after a chunk record, messages in it and all before it)
 
     def __repr__(self) -> str:
@@ -69,12 +71,14 @@ def chunk_ends(data: bytes) -> list[tuple[int, int]]:
 
 @pytest.fixture(scope="module")
 def written(tmp_path_factory: pytest.TempPathFactory) -> Written:
-    """A bag of STEPS steps in small chunks: clock, plant state, error sources, cutting force."""
+    """A bag of STEPS steps in small chunks: clock, plant state, error sources, cutting force, bed temperature."""
     path = tmp_path_factory.mktemp("bag") / "run.mcap"
     rng = np.random.default_rng(3)
     stamps = np.arange(STEPS, dtype=np.int64) * PERIOD_NS
     plant, force = rng.normal(size=(STEPS, 3, 4)), rng.normal(size=(STEPS, 2, 3))
     errors = rng.normal(size=(STEPS, len(t.ERROR_SOURCES)))
+    bed = rng.normal(size=(STEPS, 2)) + np.array([20.0, 0.0])
+    bed_enc = cdr.TemperatureEncoder(t.BED_THERMOMETER)
     plant_enc = cdr.JointStateEncoder("", t.PLANT_JOINTS)
     errors_enc = cdr.JointStateEncoder("", t.ERROR_SOURCES)
     force_enc = cdr.WrenchStampedEncoder(t.FRAME_CARRIAGE)
@@ -86,9 +90,10 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> Written:
         writer.write(PLANT, ns, plant_enc.encode(ns, *plant[k].tolist()))
         writer.write(ERRORS, ns, errors_enc.encode(ns, errors[k].tolist()))
         writer.write(FORCE, ns, force_enc.encode(ns, *force[k].tolist()))
+        writer.write(BED, ns, bed_enc.encode(ns, *bed[k].tolist()))
     writer.close(STATUS)
     data = path.read_bytes()
-    return Written(path, data, stamps, plant, errors, force, chunk_ends(data))
+    return Written(path, data, stamps, plant, errors, force, bed, chunk_ends(data))
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +121,9 @@ def assert_prefix(bag: BagData, w: Written) -> int:
         elif topic == FORCE:
             np.testing.assert_array_equal(series.force, w.force[:n, 0])
             np.testing.assert_array_equal(series.torque, w.force[:n, 1])
+        elif topic == BED:
+            np.testing.assert_array_equal(series.temperature_C, w.bed[:n, 0])
+            np.testing.assert_array_equal(series.variance_K2, w.bed[:n, 1])
     return m
 
 
@@ -139,10 +147,12 @@ def test_round_trip(written):
     assert bag.metadata == {**METADATA, "run_status": STATUS}
     assert list(bag.topics) == list(ORDER)
     assert assert_prefix(bag, written) == STEPS * len(ORDER)
-    clock, plant, errors, force = (bag.topics[topic] for topic in ORDER)
+    clock, plant, errors, force, bed = (bag.topics[topic] for topic in ORDER)
     assert isinstance(clock, ClockSeries) and isinstance(plant, JointStateSeries) and isinstance(force, WrenchSeries)
-    assert clock.stamp_ns.dtype == plant.stamp_ns.dtype == force.stamp_ns.dtype == np.int64
+    assert isinstance(bed, TemperatureSeries)
+    assert clock.stamp_ns.dtype == plant.stamp_ns.dtype == force.stamp_ns.dtype == bed.stamp_ns.dtype == np.int64
     assert (plant.names, errors.names, force.frame_id) == (t.PLANT_JOINTS, t.ERROR_SOURCES, t.FRAME_CARRIAGE)
+    assert bed.frame_id == t.BED_THERMOMETER and bed.temperature_C.shape == bed.variance_K2.shape == (STEPS,)
     assert plant.position.shape == (STEPS, 4) and force.torque.shape == (STEPS, 3)
     assert errors.velocity.shape == (STEPS, len(t.ERROR_SOURCES))
     assert np.isnan(errors.velocity).all() and np.isnan(errors.effort).all()

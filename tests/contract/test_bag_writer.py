@@ -55,6 +55,7 @@ DEFINITIONS = {
     + RULE + "MSG: geometry_msgs/Wrench\n" + msg_text("geometry_msgs", "Wrench")
     + RULE + "MSG: geometry_msgs/Vector3\n" + msg_text("geometry_msgs", "Vector3")
     + RULE + HEADER,
+    t.TEMPERATURE: msg_text("sensor_msgs", "Temperature") + RULE + HEADER,
     t.CLOCK_MSG: msg_text("rosgraph_msgs", "Clock") + RULE + TIME,
 }
 
@@ -77,6 +78,10 @@ def expected_messages() -> dict[str, list]:
             out[spec.name] = [
                 cdr.JointStateValues(s, "", names, *map(tuple, r.tolist())) for s, r in zip(stamps, rows, strict=True)
             ]
+        elif spec.msg_type == t.TEMPERATURE:
+            readings = (rng.normal(size=(STEPS, 2)) + np.array([20.0, 0.0])).tolist()
+            out[spec.name] = [cdr.TemperatureValues(s, t.BED_THERMOMETER, *r)
+                              for s, r in zip(stamps, readings, strict=True)]
         else:
             rows = rng.normal(size=(STEPS, 2, 3)) * 1e4
             out[spec.name] = [
@@ -86,11 +91,13 @@ def expected_messages() -> dict[str, list]:
     return out
 
 
-def encode(msg_type: str, value: int | cdr.JointStateValues | cdr.WrenchValues) -> bytes:
+def encode(msg_type: str, value: int | cdr.JointStateValues | cdr.WrenchValues | cdr.TemperatureValues) -> bytes:
     if msg_type == t.CLOCK_MSG:
         return cdr.encode_clock(value)
     if msg_type == t.JOINT_STATE:
         return cdr.JointStateEncoder(value.frame_id, value.names).encode(value.stamp_ns, *value[3:])
+    if msg_type == t.TEMPERATURE:
+        return cdr.TemperatureEncoder(value.frame_id).encode(value.stamp_ns, value.temperature_C, value.variance_K2)
     return cdr.WrenchStampedEncoder(value.frame_id).encode(value.stamp_ns, value.force_N, value.torque_Nm)
 
 
@@ -189,6 +196,8 @@ def test_rosbags_reads_the_bag_from_its_own_definitions(recorded):
             if connection.msgtype == t.JOINT_STATE:
                 assert tuple(msg.name) == expected.names
                 assert [tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)] == list(expected[3:])
+            elif connection.msgtype == t.TEMPERATURE:
+                assert (msg.temperature, msg.variance) == (expected.temperature_C, expected.variance_K2)
             else:
                 force, torque = msg.wrench.force, msg.wrench.torque
                 assert (force.x, force.y, force.z, torque.x, torque.y, torque.z) == (
@@ -213,6 +222,8 @@ def test_mcap_ros2_decodes_every_message(recorded):
                 assert (tuple(msg.name), tuple(msg.position), tuple(msg.velocity), tuple(msg.effort)) == (
                     expected.names, *expected[3:]
                 )
+            elif schema.name == t.TEMPERATURE:
+                assert (msg.header.frame_id, msg.temperature, msg.variance) == tuple(expected[1:])
             else:
                 force = msg.wrench.force
                 assert (msg.header.frame_id, (force.x, force.y, force.z)) == (expected.frame_id, expected.force_N)

@@ -21,12 +21,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import Header
 
 from ck_contract import cdr
 from ck_contract import topics as t
-from ck_contract.records import JointFields, WrenchFields
+from ck_contract.records import JointFields, TemperatureFields, WrenchFields
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 RB = TYPESTORE.types
@@ -125,6 +125,30 @@ def test_wrench_stamped_is_rclpy_cdr(stamp_ns, frame_id, force, torque):
 
 
 @settings(max_examples=200, deadline=None)
+@given(stamps_ns, ros_strings, floats, floats)
+def test_temperature_is_rclpy_cdr(stamp_ns, frame_id, temperature_C, variance_K2):
+    ours = cdr.TemperatureEncoder(frame_id).encode(stamp_ns, temperature_C, variance_K2)
+    msg = Temperature(header=Header(stamp=rclpy_time(stamp_ns), frame_id=frame_id), temperature=temperature_C,
+                      variance=variance_K2)
+    theirs = rclpy.serialization.serialize_message(msg)
+
+    back = rclpy.serialization.deserialize_message(ours, Temperature)
+    assert (back.header.stamp.sec, back.header.stamp.nanosec) == divmod(stamp_ns, NS_PER_S)
+    assert back.header.frame_id == frame_id
+    assert bits([back.temperature, back.variance]) == bits([temperature_C, variance_K2])
+    assert_matches_rclpy(ours, theirs)
+
+    rb_msg = RB["sensor_msgs/msg/Temperature"](header=rb_header(stamp_ns, frame_id), temperature=temperature_C,
+                                               variance=variance_K2)
+    assert ours == bytes(TYPESTORE.serialize_cdr(rb_msg, t.TEMPERATURE))
+
+    for data in (ours, theirs):
+        values = cdr.decode_temperature(data)
+        assert (values.stamp_ns, values.frame_id) == (stamp_ns, frame_id)
+        assert bits([values.temperature_C, values.variance_K2]) == bits([temperature_C, variance_K2])
+
+
+@settings(max_examples=200, deadline=None)
 @given(stamps_ns)
 def test_clock_is_rclpy_cdr(stamp_ns):
     ours = cdr.encode_clock(stamp_ns)
@@ -182,6 +206,7 @@ def test_decoder_reuses_names_and_follows_changes():
         (cdr.decode_joint_state, cdr.encode_clock(0) + b"\x02\x00\x00\x00ab"),  # string without its NUL
         (cdr.decode_joint_state, cdr.encode_clock(0) + b"\x02\x00\x00\x00\xff\x00\x00\x00" + bytes(16)),  # not UTF-8
         (cdr.decode_wrench_stamped, cdr.WrenchStampedEncoder("f").encode(0, (1, 2, 3), (4, 5, 6))[:60]),
+        (cdr.decode_temperature, cdr.TemperatureEncoder("f").encode(0, 20.0, 0.1)[:-1]),
     ],
 )
 def test_malformed_payloads_raise_value_error(decode, data):
@@ -202,16 +227,19 @@ def test_stamp_split_follows_ros_time():
 
 
 @given(stamp_ns=st.integers(0, 2**40), names=st.lists(ros_strings, max_size=4), position=arrays, velocity=arrays,
-       effort=arrays, frame_id=ros_strings, force_x=floats)
+       effort=arrays, frame_id=ros_strings, force_x=floats, variance=floats)
 @settings(max_examples=60, deadline=None)
 def test_payload_floats_say_where_each_value_of_the_contents_lies(stamp_ns, names, position, velocity, effort,
-                                                                  frame_id, force_x):
+                                                                  frame_id, force_x, variance):
     joints = JointFields(tuple(names), tuple(position), tuple(velocity), tuple(effort))
     wrench = WrenchFields(frame_id, force_x)
+    temperature = TemperatureFields(frame_id, force_x, variance)
     assert cdr.payload(stamp_ns, joints) == cdr.joint_state_payload(stamp_ns, joints)
     assert cdr.payload(stamp_ns, wrench) == cdr.wrench_payload(stamp_ns, wrench)
+    assert cdr.payload(stamp_ns, temperature) == cdr.temperature_payload(stamp_ns, temperature)
     assert cdr.payload(stamp_ns, None) == cdr.encode_clock(stamp_ns)
-    for fields, values in ((joints, (*position, *velocity, *effort)), (wrench, (force_x, 0.0, 0.0, 0.0, 0.0, 0.0))):
+    for fields, values in ((joints, (*position, *velocity, *effort)), (wrench, (force_x, 0.0, 0.0, 0.0, 0.0, 0.0)),
+                           (temperature, (force_x, variance))):
         data = cdr.payload(stamp_ns, fields)
         found = cdr.payload_floats(fields)
         assert bits([value for _, value in found]) == bits(values)
@@ -232,9 +260,11 @@ def test_payload_floats_keep_entries_that_stand_for_values_to_come():
 def test_stamp_of_any_payload_is_its_decoded_stamp(stamp_ns, frame_id, names, position, force):
     joints = cdr.JointStateEncoder(frame_id, names).encode(stamp_ns, position, position, position)
     wrench = cdr.WrenchStampedEncoder(frame_id).encode(stamp_ns, force, force)
+    temperature = cdr.TemperatureEncoder(frame_id).encode(stamp_ns, *force[:2])
     clock = cdr.encode_clock(stamp_ns)
     assert cdr.stamp_ns_of(joints) == cdr.decode_joint_state(joints).stamp_ns == stamp_ns
     assert cdr.stamp_ns_of(wrench) == cdr.decode_wrench_stamped(wrench).stamp_ns == stamp_ns
+    assert cdr.stamp_ns_of(temperature) == cdr.decode_temperature(temperature).stamp_ns == stamp_ns
     assert cdr.stamp_ns_of(clock) == stamp_ns
 
 

@@ -16,7 +16,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 from std_msgs.msg import String
 
 LOCKSTEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -41,7 +41,7 @@ class HoldPositionMaster:
             self.node.create_subscription(JointState, "plant/joint_states", self.on_state, LOCKSTEP),
             self.node.create_subscription(WrenchStamped, "dob/estimate", lambda _m: None, LOCKSTEP),
             self.node.create_subscription(WrenchStamped, "slave/preload_command", lambda _m: None, LOCKSTEP),
-            self.node.create_subscription(JointState, "plant/bed_temperature", lambda _m: None, LOCKSTEP),
+            self.node.create_subscription(Temperature, "plant/bed_temperature", lambda _m: None, LOCKSTEP),
         ]
         self.announced = False
         self.x_ref_m: float | None = None

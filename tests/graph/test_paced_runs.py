@@ -36,9 +36,9 @@ class LateMaster(MasterNode):
         self._timers: list[Any] = []
         self._queued: list[tuple[str, int, Any]] = []
 
-    def publish_joints(self, topic: str, k: int, fields: Any) -> None:
+    def publish_contents(self, topic: str, k: int, fields: Any) -> None:
         if k not in LATE_STEPS and not self._queued:
-            super().publish_joints(topic, k, fields)
+            super().publish_contents(topic, k, fields)
             return
         self._queued.append((topic, k, fields))
         if len(self._queued) == 1:  # the first late output: publish the queue LATE_BY_S from now
@@ -49,7 +49,7 @@ class LateMaster(MasterNode):
         timer.cancel()
         queued, self._queued = self._queued, []
         for topic, k, fields in queued:
-            super().publish_joints(topic, k, fields)
+            super().publish_contents(topic, k, fields)
 
 
 def nodes_with_late_master(external: tuple[str, ...] = (), **kw: Any) -> list[Any]:

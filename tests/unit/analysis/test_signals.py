@@ -7,12 +7,13 @@ import json
 import numpy as np
 import pytest
 
+from ck_analysis.bag import TemperatureSeries
 from ck_analysis.signals import extract_signals, run_info, run_params, scenario_analysis
 from ck_contract import topics as t
 from ck_contract.errors import BagError, ScenarioError
 from ck_contract.topics import find_topic
 
-from .synthetic import PERIOD_S, THERMAL_M, fake_bag, run_arrays
+from .synthetic import PERIOD_S, THERMAL_M, FakeJointSeries, fake_bag, run_arrays
 
 
 def test_topics_are_found_by_suffix_and_ambiguity_is_an_error():
@@ -65,6 +66,20 @@ def test_optional_topics_may_be_absent_and_required_ones_may_not():
     del bag.topics["/ck_test/" + t.MASTER_REFERENCE]
     with pytest.raises(BagError, match="master/reference"):
         extract_signals(bag, PERIOD_S)
+
+
+def test_the_bed_temperature_is_read_as_a_temperature_and_as_the_joint_state_of_older_bags():
+    bag = fake_bag()
+    stamps = bag.topics["/ck_test/" + t.PLANT_STATE].stamp_ns
+    readings_C = 20.0 + np.linspace(0.0, 1.0, stamps.size)
+    assert extract_signals(bag, PERIOD_S).bed_temperature_C is None
+    bag.topics["/ck_test/" + t.BED_TEMPERATURE] = TemperatureSeries(stamps, t.BED_THERMOMETER, readings_C,
+                                                                    np.full(stamps.size, 1e-4))
+    np.testing.assert_array_equal(extract_signals(bag, PERIOD_S).bed_temperature_C, readings_C)
+    empty = np.full((stamps.size, 0), np.nan)
+    bag.topics["/ck_test/" + t.BED_TEMPERATURE] = FakeJointSeries(stamps, (t.BED_THERMOMETER,), readings_C[:, None],
+                                                                  empty, empty)
+    np.testing.assert_array_equal(extract_signals(bag, PERIOD_S).bed_temperature_C, readings_C)
 
 
 def test_missing_joint_is_a_bag_error():

@@ -39,9 +39,11 @@ def test_one_row_per_step_and_every_value_as_the_signals_read_it(bag: Path):
     assert np.array_equal(table.columns["master/reference/carriage_reference/velocity_m_s"], s.reference_velocity_m_s)
     assert np.array_equal(table.columns["plant/mesh_force/slave/force_x_N"], s.slave_mesh_force_N)
     assert np.array_equal(table.columns["plant/error_sources/elastic/position_m"], s.elastic_m)
+    assert np.array_equal(table.columns["plant/bed_temperature/temperature_C"], s.bed_temperature_C)
+    assert np.all(table.columns["plant/bed_temperature/variance_K2"] > 0)  # the default thermometer is noisy
     # Fields no message fills give no column; every other column name ends in a unit.
     assert not any(name.startswith("plant/error_sources/") and "/velocity" in name for name in table.columns)
-    units = ("_m", "_m_s", "_m_s2", "_rad", "_rad_s", "_N", "_Nm", "_s", "_C")
+    units = ("_m", "_m_s", "_m_s2", "_rad", "_rad_s", "_N", "_Nm", "_s", "_C", "_K2")
     assert all(name == "step" or name.endswith(units) for name in table.columns), sorted(table.columns)
 
 

@@ -113,7 +113,8 @@ def test_the_schedule_hands_every_topic_in_publish_order(tmp_path):
     seen: list[tuple[int, str, type]] = []
     for k in range(3):
         schedule.step(k, lambda k, topic, fields: seen.append((k, topic, type(fields))))
-    kinds = {t.CLOCK_MSG: type(None), t.JOINT_STATE: records.JointFields, t.WRENCH_STAMPED: records.WrenchFields}
+    kinds = {t.CLOCK_MSG: type(None), t.JOINT_STATE: records.JointFields, t.WRENCH_STAMPED: records.WrenchFields,
+             t.TEMPERATURE: records.TemperatureFields}
     msg_types = {topic_spec.name: topic_spec.msg_type for topic_spec in t.TOPICS}
     assert seen == [(k, topic, kinds[msg_types[topic]]) for k in range(3) for topic in PUBLISH_ORDER]
     assert sorted(PUBLISH_ORDER) == sorted(msg_types)

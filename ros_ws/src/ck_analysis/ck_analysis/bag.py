@@ -8,7 +8,7 @@ that is cut, fails its CRC or does not parse, and everything before it is kept. 
 come from chunks whose CRC holds, so what is returned is always a prefix, in file order, of
 what was written.
 
-Topics of the three message types of the graph are decoded with :mod:`ck_contract.cdr`;
+Topics of the four message types of the graph are decoded with :mod:`ck_contract.cdr`;
 channels of any other type or encoding are skipped.
 """
 
@@ -107,13 +107,24 @@ class WrenchSeries:
 
 
 @dataclass(frozen=True)
+class TemperatureSeries:
+    """A ``sensor_msgs/msg/Temperature`` topic: ``stamp_ns`` (int64, ns), ``temperature_C`` (°C)
+    and ``variance_K2`` (K², 0 when unknown), one value per message, and the frame id of its messages."""
+
+    stamp_ns: np.ndarray
+    frame_id: str
+    temperature_C: np.ndarray
+    variance_K2: np.ndarray
+
+
+@dataclass(frozen=True)
 class ClockSeries:
     """A ``rosgraph_msgs/msg/Clock`` topic: ``stamp_ns`` (int64, ns)."""
 
     stamp_ns: np.ndarray
 
 
-Series = JointStateSeries | WrenchSeries | ClockSeries
+Series = JointStateSeries | WrenchSeries | TemperatureSeries | ClockSeries
 
 
 @dataclass(frozen=True)
@@ -164,17 +175,11 @@ def _check(data: bytes) -> _Damage | None:
     return None
 
 
-def _decoder(msg_type: str) -> Callable[[bytes], Any] | None:
-    """CDR decoder of one channel of ``msg_type``; None for a type outside the graph."""
-    if msg_type == t.JOINT_STATE:
-        return cdr.JointStateDecoder()
-    return {t.WRENCH_STAMPED: cdr.decode_wrench_stamped, t.CLOCK_MSG: cdr.decode_clock}.get(msg_type)
-
-
 class _Block(NamedTuple):
     """Messages of one channel read at once: the first message's decoded fields (names, frame id,
     array lengths: the same in every message of the block), stamps (ns) and float64 fields by
-    name (:data:`ck_contract.cdr.JOINT_STATE_ARRAYS`, :data:`ck_contract.cdr.WRENCH_VECTORS`),
+    name (:data:`ck_contract.cdr.JOINT_STATE_ARRAYS`, :data:`ck_contract.cdr.WRENCH_VECTORS`,
+    :data:`ck_contract.cdr.TEMPERATURE_FIELDS`),
     ``[messages, values]``."""
 
     first: Any
@@ -231,6 +236,10 @@ def _layout(msg_type: str, payload: bytes, first: Any) -> _Layout | None:
             wrench_encoder = cdr.WrenchStampedEncoder(first.frame_id)
             runs = wrench_encoder.float64_runs()
             encoded = wrench_encoder.encode(first.stamp_ns, first.force_N, first.torque_Nm)
+        elif msg_type == t.TEMPERATURE:
+            temperature_encoder = cdr.TemperatureEncoder(first.frame_id)
+            runs = temperature_encoder.float64_runs()
+            encoded = temperature_encoder.encode(first.stamp_ns, first.temperature_C, first.variance_K2)
         else:
             runs, encoded = (), cdr.encode_clock(first)
     except (ValueError, struct.error, OverflowError):
@@ -458,7 +467,7 @@ class _Collector:
         if channel.schema_id not in self.schemas:
             raise ValueError(f"channel {channel.topic!r} refers to unknown schema {channel.schema_id}")
         msg_type = self.schemas[channel.schema_id]
-        decode = _decoder(msg_type) if channel.message_encoding == "cdr" else None
+        decode = cdr.decoder(msg_type) if channel.message_encoding == "cdr" else None
         if decode is None:
             self.skipped.add(channel.id)
         else:
@@ -660,11 +669,29 @@ def _wrench_series(channel: _Channel) -> WrenchSeries:
     )
 
 
+def _scalar_array(channel: _Channel, field: str) -> np.ndarray:
+    """One value per message of a field that holds one float64 (a Temperature's)."""
+    arrays = [
+        part.float64s[field].reshape(-1) if isinstance(part, _Block)
+        else np.array([getattr(value, field) for value in part], dtype=float)
+        for part in channel.parts
+    ]
+    return np.concatenate(arrays) if arrays else np.empty(0)
+
+
+def _temperature_series(channel: _Channel) -> TemperatureSeries:
+    frame_id = _constant(_firsts(channel, "frame_id"), "frame id", channel.topic) or ""
+    temperature, variance = (_scalar_array(channel, field) for field in cdr.TEMPERATURE_FIELDS)
+    return TemperatureSeries(_stamps_ns(channel), frame_id, temperature, variance)
+
+
 def _series(channel: _Channel) -> Series:
     if channel.msg_type == t.JOINT_STATE:
         return _joint_series(channel)
     if channel.msg_type == t.WRENCH_STAMPED:
         return _wrench_series(channel)
+    if channel.msg_type == t.TEMPERATURE:
+        return _temperature_series(channel)
     return ClockSeries(_stamps_ns(channel))
 
 

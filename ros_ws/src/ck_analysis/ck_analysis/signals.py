@@ -126,6 +126,16 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
             return None
         return sum(joint(t.ERROR_SOURCES_TOPIC, "position", n) for n in have)
 
+    def bed_temperature() -> np.ndarray | None:
+        """The bed thermometer's readings (°C); a bag of a version that sent them as a JointState
+        (``position`` of joint ``bed_thermometer``) reads as well."""
+        series = present.get(t.BED_TEMPERATURE)
+        if series is None:
+            return None
+        if not hasattr(series, "temperature_C"):
+            return joint(t.BED_TEMPERATURE, "position", t.BED_THERMOMETER)
+        return np.asarray(series.temperature_C, dtype=float)[rows[t.BED_TEMPERATURE]]
+
     def force_x(name: str) -> np.ndarray | None:
         if name not in present:
             return None
@@ -155,8 +165,7 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
         slave_torque_Nm=joint(t.PLANT_STATE, "effort", t.SLAVE_MOTOR),
         scale_error_m=optional_source("scale_grade", "scale_interpolation"),
         scale_noise_m=optional_source("scale_noise"),
-        bed_temperature_C=(joint(t.BED_TEMPERATURE, "position", t.BED_THERMOMETER)
-                           if t.BED_TEMPERATURE in present else None),
+        bed_temperature_C=bed_temperature(),
     )
 
 

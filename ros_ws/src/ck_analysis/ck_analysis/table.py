@@ -2,9 +2,10 @@
 
 Every topic of the bag (or the ones asked for) contributes its values: a JointState topic one
 column per joint and field (``position``, ``velocity``, ``effort``), a WrenchStamped topic one
-column per force and torque axis; ``/clock`` carries nothing but the step. A column is named
-``<topic>/<joint or axis>_<unit>`` with the topic's run namespace removed, e.g.
-``plant/joint_states/carriage/position_m`` or ``plant/mesh_force/master/force_x_N``; the units
+column per force and torque axis, a Temperature topic its reading and variance; ``/clock``
+carries nothing but the step. A column is named ``<topic>/<joint or axis>_<unit>`` with the
+topic's run namespace removed, e.g. ``plant/joint_states/carriage/position_m``,
+``plant/mesh_force/master/force_x_N`` or ``plant/bed_temperature/temperature_C``; the units
 are those of the message contents (ck_contract.records). A field that no message of a topic
 fills (the error sources carry positions only) gives no column.
 
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ck_analysis.bag import BagData, ClockSeries, JointStateSeries, WrenchSeries
+from ck_analysis.bag import BagData, ClockSeries, JointStateSeries, TemperatureSeries, WrenchSeries
 from ck_analysis.signals import run_params
 from ck_contract import topics as t
 from ck_contract.errors import BagError
@@ -41,7 +42,7 @@ JOINT_UNITS: dict[str, tuple[str, str, str]] = {
 }
 """Units of (position, velocity, effort) of each joint: motors rad, rad/s, N·m (torque); carriage
 and scale m, m/s, N (friction force); reference m, m/s, m/s² (acceleration in ``effort``); the
-bed thermometer °C (its reading in ``position``)."""
+bed thermometer °C (its reading in ``position``, in bags of a version that sent it as a JointState)."""
 FIELDS = ("position", "velocity", "effort")
 AXES = ("x", "y", "z")
 FORMATS = ("csv", "parquet")
@@ -127,6 +128,9 @@ def _series_columns(prefix: str, series: object) -> dict[str, np.ndarray]:
             values = np.asarray(getattr(series, field), dtype=float).reshape(len(series.stamp_ns), -1)
             for a, axis in enumerate(AXES[:values.shape[1]]):
                 out[f"{prefix}/{field}_{axis}_{unit}"] = values[:, a]
+    elif isinstance(series, TemperatureSeries):
+        out[f"{prefix}/temperature_C"] = np.asarray(series.temperature_C, dtype=float)
+        out[f"{prefix}/variance_K2"] = np.asarray(series.variance_K2, dtype=float)
     return out
 
 

@@ -22,6 +22,7 @@ Messages:
 * ``sensor_msgs/msg/JointState``: :class:`JointStateEncoder`, :func:`decode_joint_state`;
 * ``geometry_msgs/msg/WrenchStamped``: :class:`WrenchStampedEncoder`,
   :func:`decode_wrench_stamped`;
+* ``sensor_msgs/msg/Temperature``: :class:`TemperatureEncoder`, :func:`decode_temperature`;
 * ``rosgraph_msgs/msg/Clock``: :func:`encode_clock`, :func:`decode_clock`;
 * ``diagnostic_msgs/msg/DiagnosticArray`` of one status (the paced plant's reports):
   :func:`encode_diagnostic`, :func:`decode_diagnostic`.
@@ -30,8 +31,7 @@ The encoders also tell where the float64 values of their messages lie (``float64
 :class:`Float64Run`), so that a reader takes the fields of many messages of one layout at once.
 
 A topic's contents (:mod:`ck_contract.records`) become a payload here, once, for every executor:
-:func:`joint_state_payload`, :func:`wrench_payload` and :func:`encode_clock` (or :func:`payload`
-for any of the three) give the bytes the nodes publish (:mod:`ck_contract.messages`);
+:func:`payload` gives the bytes the nodes publish (:mod:`ck_contract.lockstep_node`);
 :func:`payload_floats` tells where each value of those contents lies in them, which is how the
 direct executor packs the payloads of many steps at once into the bytes these functions give.
 """
@@ -39,11 +39,12 @@ direct executor packs the payloads of many steps at once into the bytes these fu
 from __future__ import annotations
 
 import struct
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cache, lru_cache
 from typing import Any, NamedTuple
 
-from ck_contract.records import JointFields, WrenchFields
+from ck_contract import topics as t
+from ck_contract.records import Fields, JointFields, TemperatureFields, WrenchFields
 
 ENCAPSULATION = b"\x00\x01\x00\x00"
 """Encapsulation header of every payload: CDR, little endian, no options."""
@@ -54,13 +55,13 @@ _STAMP = struct.Struct("<iI")
 _FRAME_OFFSET = _HEADER_SIZE + _STAMP.size
 _UINT32 = struct.Struct("<I")
 _CLOCK = struct.Struct(f"<{_HEADER_SIZE}siI")
-_VECTOR3_PAIR = struct.Struct("<6d")
 
 
 STAMP_OFFSET = _HEADER_SIZE
 """Byte offset of the stamp in every payload: ``sec`` (int32), then ``nanosec`` (uint32)."""
 JOINT_STATE_ARRAYS = ("position", "velocity", "effort")
 WRENCH_VECTORS = ("force_N", "torque_Nm")
+TEMPERATURE_FIELDS = ("temperature_C", "variance_K2")
 
 
 class Float64Run(NamedTuple):
@@ -89,6 +90,15 @@ class WrenchValues(NamedTuple):
     frame_id: str
     force_N: tuple[float, float, float]
     torque_Nm: tuple[float, float, float]
+
+
+class TemperatureValues(NamedTuple):
+    """Fields of a ``sensor_msgs/msg/Temperature``: the reading (°C) and its variance (K², 0 when unknown)."""
+
+    stamp_ns: int
+    frame_id: str
+    temperature_C: float
+    variance_K2: float
 
 
 def _padding(offset: int, alignment: int) -> int:
@@ -167,27 +177,55 @@ class JointStateEncoder:
         )
 
 
-class WrenchStampedEncoder:
-    """Encoder of the WrenchStamped messages of one topic: the frame id is fixed."""
+class _FramedFloat64sEncoder:
+    """Encoder of the messages of one topic that are a ``std_msgs/Header`` with a fixed frame id
+    followed by float64 values only (``runs``: each field's name and count of values)."""
 
-    def __init__(self, frame_id: str) -> None:
+    def __init__(self, frame_id: str, runs: tuple[tuple[str, int], ...]) -> None:
         self.frame_id = frame_id
         frame = _string_bytes(frame_id, _FRAME_OFFSET)
         frame += bytes(_padding(_FRAME_OFFSET + len(frame), 8))
         self._frame = frame
-        self._struct = struct.Struct(f"<{_HEADER_SIZE}siI{len(frame)}s6d")
+        offset = _FRAME_OFFSET + len(frame)
+        placed = []
+        for name, count in runs:
+            placed.append(Float64Run(name, offset, count))
+            offset += 8 * count
+        self._runs = tuple(placed)
+        self._struct = struct.Struct(f"<{_HEADER_SIZE}siI{len(frame)}s{sum(count for _, count in runs)}d")
 
-    def float64_runs(self) -> tuple[Float64Run, Float64Run]:
-        """Where the values of :data:`WRENCH_VECTORS` (x, y, z each) lie in a message."""
-        force_offset = _FRAME_OFFSET + len(self._frame)
-        return Float64Run(WRENCH_VECTORS[0], force_offset, 3), Float64Run(WRENCH_VECTORS[1], force_offset + 24, 3)
+    def float64_runs(self) -> tuple[Float64Run, ...]:
+        """Where the values of each field lie in a message."""
+        return self._runs
+
+    def _encode(self, stamp_ns: int, *values: float) -> bytes:
+        """CDR payload of one message: stamp (ns), then every float64 value in field order."""
+        sec, nanosec = divmod(stamp_ns, _NS_PER_S)
+        return self._struct.pack(ENCAPSULATION, sec, nanosec, self._frame, *values)
+
+
+class WrenchStampedEncoder(_FramedFloat64sEncoder):
+    """Encoder of the WrenchStamped messages of one topic: the frame id is fixed."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(frame_id, tuple((name, 3) for name in WRENCH_VECTORS))
 
     def encode(self, stamp_ns: int, force_N: Sequence[float], torque_Nm: Sequence[float]) -> bytes:
         """CDR payload of one message: stamp (ns), force (N) and torque (N·m) as x, y, z."""
-        sec, nanosec = divmod(stamp_ns, _NS_PER_S)
         fx, fy, fz = force_N
         tx, ty, tz = torque_Nm
-        return self._struct.pack(ENCAPSULATION, sec, nanosec, self._frame, fx, fy, fz, tx, ty, tz)
+        return self._encode(stamp_ns, fx, fy, fz, tx, ty, tz)
+
+
+class TemperatureEncoder(_FramedFloat64sEncoder):
+    """Encoder of the Temperature messages of one topic: the frame id is fixed."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(frame_id, tuple((name, 1) for name in TEMPERATURE_FIELDS))
+
+    def encode(self, stamp_ns: int, temperature_C: float, variance_K2: float) -> bytes:
+        """CDR payload of one message: stamp (ns), temperature (°C) and its variance (K²)."""
+        return self._encode(stamp_ns, temperature_C, variance_K2)
 
 
 def encode_clock(stamp_ns: int) -> bytes:
@@ -211,6 +249,12 @@ def _wrench_encoder(frame_id: str) -> WrenchStampedEncoder:
     return WrenchStampedEncoder(frame_id)
 
 
+@cache
+def _temperature_encoder(frame_id: str) -> TemperatureEncoder:
+    """Encoder of the Temperatures in ``frame_id``."""
+    return TemperatureEncoder(frame_id)
+
+
 def joint_state_payload(stamp_ns: int, fields: JointFields) -> bytes:
     """Payload of the JointState with contents ``fields``, stamped ``stamp_ns`` (ns)."""
     encoder = _joint_state_encoder(fields.names)
@@ -229,28 +273,41 @@ def wrench_payload(stamp_ns: int, fields: WrenchFields) -> bytes:
     return _wrench_encoder(fields.frame_id).encode(stamp_ns, *_wrench_vectors(fields))
 
 
-def payload(stamp_ns: int, fields: JointFields | WrenchFields | None) -> bytes:
-    """Payload of a topic with contents ``fields`` stamped ``stamp_ns`` (ns): a JointState or a
-    WrenchStamped (:func:`joint_state_payload`, :func:`wrench_payload`), a Clock for ``None``."""
+def temperature_payload(stamp_ns: int, fields: TemperatureFields) -> bytes:
+    """Payload of the Temperature with contents ``fields``, stamped ``stamp_ns`` (ns)."""
+    return _temperature_encoder(fields.frame_id).encode(stamp_ns, fields.temperature_C, fields.variance_K2)
+
+
+def payload(stamp_ns: int, fields: Fields | None) -> bytes:
+    """Payload of a topic with contents ``fields`` stamped ``stamp_ns`` (ns): a JointState, a
+    WrenchStamped or a Temperature (:func:`joint_state_payload`, :func:`wrench_payload`,
+    :func:`temperature_payload`), a Clock for ``None``."""
     if fields is None:
         return encode_clock(stamp_ns)
     if isinstance(fields, JointFields):
         return joint_state_payload(stamp_ns, fields)
+    if isinstance(fields, TemperatureFields):
+        return temperature_payload(stamp_ns, fields)
     return wrench_payload(stamp_ns, fields)
 
 
-def payload_floats(fields: JointFields | WrenchFields) -> tuple[tuple[int, Any], ...]:
+def payload_floats(fields: Fields) -> tuple[tuple[int, Any], ...]:
     """``(byte offset, value)`` of every float64 in the payload of contents ``fields``, in payload
     order: a JointState's position, velocity and effort values, a WrenchStamped's force and
-    torque (x, y, z each, the zeros :func:`wrench_payload` adds included).
+    torque (x, y, z each, the zeros :func:`wrench_payload` adds included), a Temperature's
+    temperature and variance.
 
     The values are taken from ``fields`` as they are, so contents whose entries stand for
     values still to be computed tell where each of those values will lie.
     """
+    runs: tuple[Float64Run, ...]
     if isinstance(fields, JointFields):
         arrays = tuple(getattr(fields, name) for name in JOINT_STATE_ARRAYS)
         runs = _joint_state_encoder(fields.names).float64_runs(tuple(len(array) for array in arrays))
         values = tuple(value for array in arrays for value in array)
+    elif isinstance(fields, TemperatureFields):
+        runs = _temperature_encoder(fields.frame_id).float64_runs()
+        values = (fields.temperature_C, fields.variance_K2)
     else:
         force, torque = _wrench_vectors(fields)
         runs = _wrench_encoder(fields.frame_id).float64_runs()
@@ -320,6 +377,7 @@ class _Malformed:
 
 _JOINT_STATE_MALFORMED = _Malformed("JointState")
 _WRENCH_MALFORMED = _Malformed("WrenchStamped")
+_TEMPERATURE_MALFORMED = _Malformed("Temperature")
 _CLOCK_MALFORMED = _Malformed("Clock")
 
 
@@ -378,14 +436,27 @@ def decode_joint_state(data: bytes | memoryview) -> JointStateValues:
     return JointStateDecoder()(data)
 
 
+def _framed_float64s(data: bytes | memoryview, count: int) -> tuple[int, str, tuple[float, ...]]:
+    """Stamp (ns), frame id and the ``count`` float64 values of a payload that is a header followed
+    by float64 values only (a WrenchStamped, a Temperature)."""
+    _check_encapsulation(data)
+    sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
+    frame_id, offset = _string(data, _FRAME_OFFSET)
+    return sec * _NS_PER_S + nanosec, frame_id, _float64s_struct(count).unpack_from(data, offset + _padding(offset, 8))
+
+
 def decode_wrench_stamped(data: bytes | memoryview) -> WrenchValues:
     """Fields of a ``geometry_msgs/msg/WrenchStamped`` payload; ValueError if it is malformed."""
     with _WRENCH_MALFORMED:
-        _check_encapsulation(data)
-        sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
-        frame_id, offset = _string(data, _FRAME_OFFSET)
-        values = _VECTOR3_PAIR.unpack_from(data, offset + _padding(offset, 8))
-        return WrenchValues(sec * _NS_PER_S + nanosec, frame_id, values[:3], values[3:])
+        stamp_ns, frame_id, values = _framed_float64s(data, 6)
+        return WrenchValues(stamp_ns, frame_id, values[:3], values[3:])
+
+
+def decode_temperature(data: bytes | memoryview) -> TemperatureValues:
+    """Fields of a ``sensor_msgs/msg/Temperature`` payload; ValueError if it is malformed."""
+    with _TEMPERATURE_MALFORMED:
+        stamp_ns, frame_id, (temperature_C, variance_K2) = _framed_float64s(data, 2)
+        return TemperatureValues(stamp_ns, frame_id, temperature_C, variance_K2)
 
 
 def decode_clock(data: bytes | memoryview) -> int:
@@ -394,6 +465,17 @@ def decode_clock(data: bytes | memoryview) -> int:
         _check_encapsulation(data)
         sec, nanosec = _STAMP.unpack_from(data, _HEADER_SIZE)
         return sec * _NS_PER_S + nanosec
+
+
+def decoder(msg_type: str) -> Callable[[bytes | memoryview], Any] | None:
+    """A decoder of the payloads of one topic of the contract's ``msg_type`` (a
+    :class:`JointStateDecoder` keeps state of its own, so each topic gets a new one): it gives
+    :class:`JointStateValues`, :class:`WrenchValues`, :class:`TemperatureValues` or the stamp (ns)
+    of a Clock; None for a type outside the contract."""
+    if msg_type == t.JOINT_STATE:
+        return JointStateDecoder()
+    return {t.WRENCH_STAMPED: decode_wrench_stamped, t.TEMPERATURE: decode_temperature,
+            t.CLOCK_MSG: decode_clock}.get(msg_type)
 
 
 class DiagnosticValues(NamedTuple):

@@ -34,7 +34,7 @@ from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
 from ck_contract.gate import StepGate
 from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_CHANGES_TOPIC
-from ck_contract.records import JointFields
+from ck_contract.records import Fields
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
 from ck_contract.writers import WriterGuard
@@ -110,14 +110,10 @@ def declare_contract_parameters(node: Node) -> params.Params:
 
 
 def input_decoder(topic: str) -> Callable[[bytes], Any]:
-    """Decoder of a lockstep input's payload: :class:`ck_contract.cdr.JointStateValues`,
-    :class:`ck_contract.cdr.WrenchValues`, or the stamp (ns, int) of a /clock message."""
-    msg_type = next(spec.msg_type for spec in t.TOPICS if spec.name == topic)
-    if msg_type == t.JOINT_STATE:
-        return cdr.JointStateDecoder()
-    if msg_type == t.WRENCH_STAMPED:
-        return cdr.decode_wrench_stamped
-    return cdr.decode_clock
+    """Decoder of a lockstep input's payload (:func:`ck_contract.cdr.decoder` of its type)."""
+    decode = cdr.decoder(next(spec.msg_type for spec in t.TOPICS if spec.name == topic))
+    assert decode is not None, topic  # every contract type has one
+    return decode
 
 
 class LockstepNode(Node):
@@ -371,17 +367,10 @@ class LockstepNode(Node):
         """Stamp of step ``k``."""
         return stamp_ns(k, self.period_s)
 
-    def publish_joints(self, topic: str, k: int, fields: JointFields) -> None:
-        """Publish a JointState on ``topic`` for step ``k``."""
-        self._pubs[topic].publish(messages.joint_state(self.stamp_ns(k), fields))
-
-    def publish_wrench(self, topic: str, k: int, fields: Any) -> None:
-        """Publish a WrenchStamped on ``topic`` for step ``k``."""
-        self._pubs[topic].publish(messages.wrench(self.stamp_ns(k), fields))
-
-    def publish_clock(self, k: int) -> None:
-        """Publish /clock for step ``k``."""
-        self._pubs[t.CLOCK].publish(messages.clock(self.stamp_ns(k)))
+    def publish_contents(self, topic: str, k: int, fields: Fields | None) -> None:
+        """Publish on ``topic`` for step ``k`` the message with contents ``fields``
+        (:func:`ck_contract.cdr.payload`; ``None``: a Clock)."""
+        self._pubs[topic].publish(cdr.payload(self.stamp_ns(k), fields))
 
 
 def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | None = None) -> int:

@@ -1,8 +1,8 @@
-"""rclpy message types and QoS of the contract, and what the nodes publish.
+"""rclpy message types and QoS of the contract.
 
 The nodes publish serialised payloads as they are (``Publisher.publish`` of ``bytes``): the ones
-:mod:`ck_contract.cdr` builds from a topic's contents, which the direct executor records too, so
-every executor writes the same bytes by construction. Building them costs a
+:func:`ck_contract.cdr.payload` builds from a topic's contents, which the direct executor records
+too, so every executor writes the same bytes by construction. Building them costs a
 :meth:`struct.Struct.pack`; an rclpy message instead costs a Python object per field, then its
 conversion and serialisation in rclpy.
 """
@@ -12,12 +12,12 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, Temperature
 
-from ck_contract import cdr
 from ck_contract import topics as t
 
-MSG_CLASSES = {t.JOINT_STATE: JointState, t.WRENCH_STAMPED: WrenchStamped, t.CLOCK_MSG: Clock}
+MSG_CLASSES = {t.JOINT_STATE: JointState, t.WRENCH_STAMPED: WrenchStamped, t.TEMPERATURE: Temperature,
+               t.CLOCK_MSG: Clock}
 TOPIC_CLASSES = {spec.name: MSG_CLASSES[spec.msg_type] for spec in t.TOPICS}
 
 LOCKSTEP_QOS = QoSProfile(
@@ -32,11 +32,3 @@ READY_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=10,
 )
-
-joint_state = cdr.joint_state_payload
-"""Payload of a JointState from its contents (:func:`ck_contract.cdr.joint_state_payload`)."""
-wrench = cdr.wrench_payload
-"""Payload of a WrenchStamped from its contents (:func:`ck_contract.cdr.wrench_payload`)."""
-clock = cdr.encode_clock
-"""Payload of a /clock message (:func:`ck_contract.cdr.encode_clock`)."""
-

@@ -30,6 +30,19 @@ class WrenchFields(NamedTuple):
     force_x_N: float
 
 
+class TemperatureFields(NamedTuple):
+    """sensor_msgs/Temperature contents: frame id, reading (°C) and its variance (K²; 0 is
+    "unknown" in the message's definition)."""
+
+    frame_id: str
+    temperature_C: float
+    variance_K2: float
+
+
+Fields = JointFields | WrenchFields | TemperatureFields
+"""The contents of one message of any of the contract's types but Clock."""
+
+
 def plant_state(out: Any) -> JointFields:
     """Plant joints: motors (rad, rad/s, air-gap Nm), carriage (true m, m/s, friction N), scale (m)."""
     return JointFields(
@@ -51,9 +64,10 @@ def error_sources(out: Any) -> JointFields:
     )
 
 
-def bed_temperature(out: Any) -> JointFields:
-    """The bed thermometer's reading (°C) in ``position``."""
-    return JointFields((t.BED_THERMOMETER,), (out.bed_temperature_C,), (), ())
+def bed_temperature(out: Any) -> TemperatureFields:
+    """The bed thermometer's reading (°C) and the variance of its error (K²: noise and rounding),
+    in the thermometer's frame."""
+    return TemperatureFields(t.BED_THERMOMETER, out.bed_temperature_C, out.bed_temperature_variance_K2)
 
 
 def master_mesh(out: Any) -> WrenchFields:
@@ -96,7 +110,7 @@ def slave_torque(torque_Nm: float) -> JointFields:
     return torque_command(t.SLAVE_MOTOR, torque_Nm)
 
 
-Contents = Callable[[Any], JointFields | WrenchFields]
+Contents = Callable[[Any], Fields]
 
 
 class Quantity(NamedTuple):
@@ -128,6 +142,8 @@ STEP_QUANTITIES: tuple[Quantity, ...] = (
 )
 """What one step publishes, quantity by quantity, in the order the step schedule computes and
 publishes it (``ck_drive.schedule``, docs/architecture.md)."""
+PLANT_OUTPUTS = STEP_QUANTITIES[0]
+"""The plant's outputs and the topics that carry them, in publish order."""
 
 
 class _Zeros:
@@ -138,7 +154,7 @@ class _Zeros:
 
 
 _ZEROS = _Zeros()
-ZERO_CONTENTS: dict[str, JointFields | WrenchFields | None] = {
+ZERO_CONTENTS: dict[str, Fields | None] = {
     topic: None if contents is None else contents(_ZEROS if quantity.compound else 0.0)
     for quantity in STEP_QUANTITIES
     for topic, contents in quantity.topics

@@ -26,10 +26,10 @@ PLANT_JOINTS = (MASTER_MOTOR, SLAVE_MOTOR, CARRIAGE, CARRIAGE_SCALE)
 ERROR_SOURCES = (
     "thermal", "geometric", "elastic", "scale_quantisation", "scale_grade", "scale_interpolation", "scale_noise",
 )
-# The bed thermometer's reading (JointState position, degrees Celsius) on BED_TEMPERATURE.
-BED_THERMOMETER = "bed_thermometer"
 
-# Frame ids.
+# Frame ids. The bed thermometer's readings (sensor_msgs/Temperature, degrees Celsius) on
+# BED_TEMPERATURE are in the thermometer's frame.
+BED_THERMOMETER = "bed_thermometer"
 FRAME_CARRIAGE = "carriage"
 FRAME_MASTER_PINION = "master_pinion"
 FRAME_SLAVE_PINION = "slave_pinion"
@@ -51,6 +51,7 @@ EVENTS = "events"
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+TEMPERATURE = "sensor_msgs/msg/Temperature"
 CLOCK_MSG = "rosgraph_msgs/msg/Clock"
 
 # Node names (executables carry the same name).
@@ -77,7 +78,7 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(MASTER_MESH_FORCE, WRENCH_STAMPED, PLANT_NODE),
     TopicSpec(SLAVE_MESH_FORCE, WRENCH_STAMPED, PLANT_NODE),
     TopicSpec(ERROR_SOURCES_TOPIC, JOINT_STATE, PLANT_NODE),
-    TopicSpec(BED_TEMPERATURE, JOINT_STATE, PLANT_NODE),
+    TopicSpec(BED_TEMPERATURE, TEMPERATURE, PLANT_NODE),
     TopicSpec(CUTTING_FORCE, WRENCH_STAMPED, INJECTOR_NODE),
     TopicSpec(DOB_ESTIMATE, WRENCH_STAMPED, DOB_NODE),
     TopicSpec(MASTER_TORQUE, JOINT_STATE, MASTER_NODE),

@@ -27,7 +27,7 @@ from unittest import mock
 from ck_contract import topics as t
 from ck_contract import wiring
 from ck_contract.lockstep_node import LockstepNode, spin_standalone
-from ck_contract.records import ZERO_CONTENTS, JointFields
+from ck_contract.records import ZERO_CONTENTS
 from ck_plant_pkg.plant_node import PlantNode
 
 if TYPE_CHECKING:  # the executor side is imported by the run functions: a floor node process needs none of it
@@ -41,13 +41,7 @@ RunFunction = Callable[["RunSpec", "BagWriter", "Progress"], int]
 def publish_zeros(node: LockstepNode, k: int) -> None:
     """Publish the zero contents of every output of ``node``'s role, stamped ``t_k``."""
     for topic in wiring.OUTPUTS[node.role]:
-        fields = ZERO_CONTENTS[topic]
-        if fields is None:
-            node.publish_clock(k)
-        elif isinstance(fields, JointFields):
-            node.publish_joints(topic, k, fields)
-        else:
-            node.publish_wrench(topic, k, fields)
+        node.publish_contents(topic, k, ZERO_CONTENTS[topic])
 
 
 class FloorNode(LockstepNode):
