@@ -4,6 +4,7 @@ the local pool, without bags and on a 2-worker Dask LocalCluster; a tripped run 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -135,20 +136,21 @@ def test_plan_hashes_are_the_table_keys(with_bags: Path, spec_file: Path) -> Non
 
 
 def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> None:
-    """Interrupted as soon as its first run is done, long before the last of its 16 runs."""
-    runs = 16
+    """Interrupted as soon as its first run is done, long before the last of its 16 runs; Ctrl-C
+    goes to the study's whole process group, as a terminal sends it."""
+    runs, workers = 16, 2
     spec = tmp_path / "mc.yaml"
     spec.write_text(f"seed: 5\nsamples: {runs}\nscenarios: [reversal_disturbance]\n"
                     "parameters:\n  carriage.mass_kg: {uniform: {low: 9500.0, high: 10500.0}}\n", encoding="utf-8")
     out = tmp_path / "out"
-    study = subprocess.Popen([CKDRIVE, "study", str(spec), "--out", str(out), "--no-progress"],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # as a terminal's Ctrl-C
+    study = subprocess.Popen([CKDRIVE, "study", str(spec), "--out", str(out), "--no-progress", "--workers",
+                              str(workers)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 240
         while not list((out / "bags").glob("*.mcap")) and time.monotonic() < deadline:
             time.sleep(0.05)
-        study.send_signal(signal.SIGINT)
+        os.killpg(study.pid, signal.SIGINT)
         _, stderr = study.communicate(timeout=240)
     finally:
         study.kill()
@@ -156,6 +158,10 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
     assert study.returncode == 128 + signal.SIGINT and stderr.strip().splitlines()[-1] == "error: interrupted by SIGINT"
     kept = _rows(out)
     assert len(kept) < runs and all(r["complete"] and r["reason"] == "" for r in kept)
+    # the runs the workers had finished them, and no other run started
+    bags = list((out / "bags").glob("*.mcap"))
+    assert len(kept) <= len(bags) <= len(kept) + workers, (len(kept), len(bags))
+    assert all(analyze_bag(bag)["complete"] for bag in bags), "no run was cut short by Ctrl-C"
     resumed = _study(str(spec), "--out", str(out))
     assert resumed.returncode == 0, resumed.stderr
     assert f"{runs} runs planned, {len(kept)} in the table already, {runs - len(kept)} run now (0 failed)" in (

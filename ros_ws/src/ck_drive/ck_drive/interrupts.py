@@ -37,8 +37,9 @@ def interrupts_raise() -> Iterator[None]:
     """Turn SIGINT/SIGTERM into :class:`RunInterrupted` while the block runs.
 
     The first signal raises; later ones are ignored until the block exits, so closing the bag
-    and stopping node processes is not itself interrupted. Outside the main thread (where Python
-    cannot install handlers) the block runs as it is.
+    and stopping node processes is not itself interrupted. A signal the process ignores when the
+    block starts stays ignored (a study's worker leaves Ctrl-C to the study, as ``nohup`` leaves
+    SIGHUP). Outside the main thread (where Python cannot install handlers) the block runs as it is.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -49,7 +50,7 @@ def interrupts_raise() -> Iterator[None]:
             signal.signal(s, signal.SIG_IGN)
         raise RunInterrupted(f"interrupted by {signal.Signals(signum).name}", signum)
 
-    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS if signal.getsignal(s) is not signal.SIG_IGN}
     try:
         yield
     finally:

@@ -14,14 +14,16 @@ A run that kills its worker on Dask (the scheduler gives up on the task, ``Kille
 row with the reason. A local worker that dies breaks the pool, and which run killed it is not
 known: the study stops with :class:`CkDriveError`, the runs not finished get no row, and starting
 the study again runs them. Any other failure of the engine stops the study the same way.
-Closing the generator early (an interrupt) cancels the runs not yet started.
+Closing the generator early (an interrupt) starts no other run: the local pool is handed a run
+only when a worker is free, and Dask's tasks not yet started are cancelled.
 """
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 from collections.abc import Iterator, Sequence
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
 
@@ -47,15 +49,27 @@ def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> I
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([WORKER_MODULE])
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=ignore_interrupts)
-    futures: dict[Future[dict[str, Any]], Case] = {}
+    waiting = iter(cases)
+    running: set[Future[dict[str, Any]]] = set()
+
+    def hand_out() -> None:
+        """Give each idle worker its next run: only ``workers`` runs are ever handed out, since the
+        pool starts every run in its call queue, whatever happens to the study meanwhile."""
+        for case in itertools.islice(waiting, workers - len(running)):
+            running.add(pool.submit(run_case, case, bag_folder))
+
     try:
-        futures = {pool.submit(run_case, case, bag_folder): case for case in cases}
-        for future in as_completed(futures):
-            try:
-                row = future.result()
-            except BrokenProcessPool as exc:
-                raise CkDriveError(f"a worker process died ({exc}); {_RESUME}") from None
-            yield row
+        hand_out()
+        while running:
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                running.discard(future)
+                try:
+                    row = future.result()
+                except BrokenProcessPool as exc:
+                    raise CkDriveError(f"a worker process died ({exc}); {_RESUME}") from None
+                yield row
+            hand_out()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
