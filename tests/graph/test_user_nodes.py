@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from helpers import CKDRIVE
 
 import ckdrive
 from ck_analysis.bag import read_bag
@@ -76,3 +78,14 @@ def test_bad_node_mappings_are_refused_before_anything_starts(tmp_path: Path, ex
     with pytest.raises(ParameterError, match=message):
         ckdrive.run("step", executor=executor, nodes=nodes, bag=bag)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_rerun_from_a_bag_of_a_class_of_ones_own_is_refused(tmp_path: Path):
+    """--from-bag runs the shipped nodes: it refuses the bag rather than rerun another run."""
+    bag = tmp_path / "user.mcap"
+    ckdrive.run("step", executor="composed", nodes={"master": SameMaster}, bag=bag, check=True)
+    done = subprocess.run([CKDRIVE, "run", "--from-bag", str(bag), "--bag", str(tmp_path / "rerun.mcap"),
+                           "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1 and done.stdout == "" and done.stderr.count("\n") == 1, done
+    assert f"nodes of its caller's own (master={__name__}.SameMaster)" in done.stderr, done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["user.mcap"]

@@ -138,6 +138,8 @@ def _parser() -> argparse.ArgumentParser:
     sc = command("scenarios", "list the built-in scenarios, or print one as a --scenario-file to start from")
     sc.add_argument("name", nargs="?", help=f"print this scenario as JSON (one of: {', '.join(SCENARIO_NAMES)}); "
                                             "docs/scenarios.md explains its fields")
+    sc.add_argument("--from-bag", metavar="BAG",
+                    help="print the scenario the run of this bag played, as the bag recorded it")
 
     co = command("compare", "metrics of two or more bags side by side, and their traces overlaid")
     co.add_argument("bags", nargs="+", metavar="BAG", help="two or more MCAP files; the first is the reference")
@@ -296,6 +298,14 @@ def _cmd_play(a: argparse.Namespace) -> int:
 
 
 def _cmd_scenarios(a: argparse.Namespace) -> int:
+    if a.from_bag is not None:
+        from ck_analysis.bag import read_bag
+        from ck_analysis.rerun import recorded_scenario
+
+        if a.name is not None:
+            raise CkDriveError(f"scenarios {a.name!r} with --from-bag {a.from_bag!r}; allowed: one of the two")
+        print(json.dumps(recorded_scenario(read_bag(a.from_bag), a.from_bag), indent=2))
+        return 0
     if a.name is not None:
         print(json.dumps(builtin_scenario(a.name), indent=2))
         return 0

@@ -9,6 +9,7 @@ A scenario is a JSON-compatible dict (so a run stores it in its bag and a user c
 from __future__ import annotations
 
 import copy
+import hashlib
 import json
 import math
 from collections.abc import Mapping
@@ -212,6 +213,23 @@ def initial_position_m(scenario: Mapping[str, Any]) -> float:
 def builtin_scenario(name: str) -> Scenario:
     """A deep copy of the built-in scenario ``name``; raises ScenarioError for an unknown name."""
     return copy.deepcopy(_builtin(name))
+
+
+FORCE_TABLE_DIGEST = "force_table_sha256"
+"""Key of a bag's ``scenario`` metadata record: SHA-256 (hex) of the force table its run read."""
+
+
+def force_table_digest(scenario: Mapping[str, Any]) -> str:
+    """SHA-256 (hex) of the force table file ``scenario`` reads; ``""`` when its force is no table."""
+    from ck_contract.errors import ScenarioError
+
+    force = scenario.get("force", {})
+    if force.get("kind") != "table":
+        return ""
+    try:
+        return hashlib.sha256(Path(force["path"]).read_bytes()).hexdigest()
+    except OSError as exc:
+        raise ScenarioError(f"force table {str(force['path'])!r} cannot be read: {exc.strerror or exc}") from None
 
 
 def load_scenario(name: str, scenario_file: str = "") -> Scenario:

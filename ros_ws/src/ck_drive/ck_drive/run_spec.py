@@ -17,7 +17,7 @@ from typing import Any
 
 from ck_contract import params as params_mod
 from ck_contract.errors import BagError, ParameterError, ScenarioError
-from ck_contract.scenarios import DEFAULT_SCENARIO, Scenario, load_scenario
+from ck_contract.scenarios import DEFAULT_SCENARIO, FORCE_TABLE_DIGEST, Scenario, force_table_digest, load_scenario
 from ck_contract.timebase import n_steps
 from ck_contract.wiring import MODEL_NODES
 from ck_drive.domains import DomainLease
@@ -277,5 +277,6 @@ def run_metadata(params: params_mod.Params, scenario: Scenario, executor: str) -
             "period_s": repr(period_s),
             "params_yaml": params_mod.params_to_yaml(params),
         },
-        "scenario": {"name": str(scenario["name"]), "json": json.dumps(scenario, sort_keys=True)},
+        "scenario": {"name": str(scenario["name"]), "json": json.dumps(scenario, sort_keys=True),
+                     **({FORCE_TABLE_DIGEST: digest} if (digest := force_table_digest(scenario)) else {})},
     }
