@@ -68,6 +68,22 @@ CASES = [
     ("bag path not .mcap", lambda d: ["--bag", str(d / "x.bag")], ".mcap"),
     ("scenario file not JSON", lambda d: ["--scenario-file", _yaml(d, "{not json", "s.json")], "JSON"),
     ("force table with gaps", lambda d: ["--scenario-file", _gappy_table_scenario(d)], "forces.csv"),
+    ("scenario field unknown", lambda d: _scenario_with(d, trajectry={}), "field 'trajectry'; allowed: name,"),
+    ("scenario summary not text", lambda d: _scenario_with(d, summary=3), "'summary' = 3 has the wrong type; allowed"),
+    ("scenario duration as text", lambda d: _scenario_with(d, duration_s="0.6"), "allowed: a number in (0, 3600]"),
+    ("scenario overrides a list", lambda d: _scenario_with(d, overrides=[1, 2]), "'overrides' = [1, 2]"),
+    ("scenario overrides a run choice", lambda d: _scenario_with(d, overrides={"run.scenario": "sine"}),
+     "overrides set 'run.scenario'"),
+    ("scenario analysis group unknown", lambda d: _scenario_with(d, analysis={"groups": ["tracking", "speed"]}),
+     "analysis 'groups' = ['tracking', 'speed']; allowed: a list of tracking,"),
+    ("scenario analysis section unknown", lambda d: _scenario_with(d, analysis={"stepp": {}}),
+     "analysis field 'stepp'; allowed:"),
+    ("scenario analysis field not a number", lambda d: _scenario_with(d, analysis={"step": {"time_s": "x"}}),
+     "analysis field 'step.time_s' = 'x'; allowed: a finite number"),
+    ("scenario name leaving the bag folder", lambda d: _scenario_with(d, name="../../evil"),
+     "name = '../../evil'; allowed: letters, digits"),
+    ("scenario argument and scenario file", lambda d: ["sine", *_scenario_with(d)],
+     "scenario 'sine' with scenario file"),
     ("negative pace", lambda d: ["--pace", "-1"], "--pace -1.0; allowed: a number >= 0"),
     ("infinite pace", lambda d: ["--pace", "inf"], "--pace inf"),
     ("negative pace parameter", lambda d: ["--set", "lockstep.pace=-0.5"], "lockstep.pace"),
@@ -102,6 +118,15 @@ def _busy_bag(d: Path) -> str:
     return str(d / "busy.mcap")
 
 
+def _scenario_with(d: Path, **fields: object) -> list[str]:
+    """``--scenario-file`` of the built-in step scenario with ``fields`` changed."""
+    from ck_contract.scenarios import builtin_scenario
+
+    path = d / "changed.json"
+    path.write_text(json.dumps({**builtin_scenario("step"), **fields}), encoding="utf-8")
+    return ["--scenario-file", str(path)]
+
+
 def _gappy_table_scenario(d: Path) -> str:
     table = d / "forces.csv"
     table.write_text("time_s,force_N\n0.0,0\n0.1,\n0.2,1000\n", encoding="utf-8")
@@ -123,7 +148,7 @@ def test_bad_input_is_refused_before_anything_runs(
     ro.chmod(stat.S_IRUSR | stat.S_IXUSR)
     monkeypatch.setenv("CKDRIVE_BAGS", str(bags))
     extra = argv(tmp_path)
-    scenario = [] if extra and not extra[0].startswith("-") else ["step"]
+    scenario = [] if (extra and not extra[0].startswith("-")) or "--scenario-file" in extra else ["step"]
     if os.geteuid() == 0 and case == "unwritable bag folder":
         # root may write anywhere: make the folder a file's child instead, which nobody can write.
         (tmp_path / "ro_file").write_text("", encoding="utf-8")

@@ -37,12 +37,12 @@ from ck_contract.derived import derive
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.pacing import status_summary
 from ck_contract.params import Params
+from ck_contract.scenarios import ANALYSIS_GROUPS as GROUPS
+from ck_contract.scenarios import DEFAULT_ANALYSIS_GROUPS as DEFAULT_GROUPS
 from ck_contract.timebase import period_ns
 from ck_contract.topics import find_topic
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
-GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning")
-DEFAULT_GROUPS = ("tracking", "preload")
 PROTECTION = "protection"
 """Group computed for every run, whatever its scenario names: torque saturation and following error."""
 CONTACT, HOLD, DRIVE_COST = "contact", "hold", "drive_cost"

@@ -124,11 +124,12 @@ def run(
     and its ``reason``, analysed up to its last complete step; with ``check`` it raises
     :class:`~ck_drive.runner.RunFailed` instead. Bad input raises a CkDriveError naming it.
     """
-    from ck_drive.run_spec import prepare
+    from ck_drive.run_spec import check_one_scenario, prepare
     from ck_drive.runner import RunFailed, execute
     from ck_drive.user_nodes import check_node_classes
 
     check_node_classes(nodes or {}, executor)
+    check_one_scenario(scenario, scenario_file)
     with tempfile.TemporaryDirectory(prefix="ckdrive-api-") as tmp:
         path = Path(bag) if bag is not None else Path(tmp) / "run.mcap"
         spec = prepare(scenario, drive=drive, executor=executor,

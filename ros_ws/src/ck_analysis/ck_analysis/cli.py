@@ -214,7 +214,7 @@ def _write_json(path: str, document: dict) -> None:
 
 def _cmd_run(a: argparse.Namespace) -> int:
     from ck_analysis.analyze import analyze_bag, format_summary
-    from ck_drive.run_spec import MAX_STEPS, parse_set, prepare
+    from ck_drive.run_spec import MAX_STEPS, check_one_scenario, parse_set, prepare
     from ck_drive.runner import execute
 
     if a.json:
@@ -223,6 +223,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
                                "scenario_file": a.scenario_file,
                                "max_steps": MAX_STEPS if a.max_steps is None else a.max_steps}
     scenario = a.scenario
+    check_one_scenario(a.scenario, a.scenario_file)
     if a.from_bag:
         from ck_analysis.rerun import rerun_from_bag
 
@@ -230,7 +231,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
             raise CkDriveError(f"--from-bag {a.from_bag!r} takes the scenario, drive and parameters from the bag; "
                                "allowed beside it: --set, --executor, --bag")
         rerun = rerun_from_bag(a.from_bag)
-        scenario = rerun.scenario
+        scenario = None if rerun.scenario_file else rerun.scenario
         options.update(drive=rerun.drive, overrides={**rerun.overrides, **options["overrides"]},
                        scenario_file=rerun.scenario_file or None, changes=rerun.changes)
     if a.pace is not None:

@@ -12,6 +12,7 @@ import copy
 import hashlib
 import json
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -250,22 +251,76 @@ def load_scenario(name: str, scenario_file: str = "") -> Scenario:
 _REQUIRED: Mapping[str, type | tuple[type, ...]] = {
     "name": str, "duration_s": (int, float), "trajectory": dict, "force": dict,
 }
+_OPTIONAL: Mapping[str, type] = {"summary": str, "overrides": dict, "analysis": dict}
+_ALLOWED_TYPE = {str: "a string", dict: "an object", (int, float): "a number in (0, 3600]"}
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
+ANALYSIS_GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning")
+"""The metric groups a scenario may name (docs/metrics.md)."""
+DEFAULT_ANALYSIS_GROUPS = ("tracking", "preload")
+"""The groups of a scenario that names none."""
+ANALYSIS_SECTIONS: Mapping[str, tuple[str, ...]] = {
+    "step": ("time_s", "amplitude_m"), "sine": ("freq_Hz", "start_s"), "disturbance": ("start_s", "end_s"),
+    "iso230_2": ("targets_m", "measurements"),
+}
+"""The sections of ``analysis`` the groups read, with their fields."""
+RUN_CHOICES = ("control.drive", "run.scenario", "run.scenario_file")
+"""Parameters a run takes from its own arguments, which a scenario's ``overrides`` may not set."""
+
+
+def _check_analysis(analysis: Mapping[str, Any], where: str) -> None:
+    """ScenarioError unless ``analysis`` names known groups, and known sections of numbers."""
+    from ck_contract.errors import ScenarioError
+
+    for key, section in analysis.items():
+        if key == "groups":
+            if isinstance(section, str) or not isinstance(section, list) or any(
+                    g not in ANALYSIS_GROUPS for g in section):
+                raise ScenarioError(f"{where}: analysis 'groups' = {section!r}; allowed: a list of "
+                                    f"{', '.join(ANALYSIS_GROUPS)}")
+            continue
+        if key not in ANALYSIS_SECTIONS:
+            raise ScenarioError(f"{where}: analysis field {key!r}; allowed: groups, {', '.join(ANALYSIS_SECTIONS)}")
+        if not isinstance(section, dict):
+            raise ScenarioError(f"{where}: analysis field {key!r} = {section!r}; allowed: an object")
+        if key == "iso230_2":
+            continue  # its targets and measurements are checked with the trajectory they refer to
+        for field, value in section.items():
+            if field not in ANALYSIS_SECTIONS[key]:
+                raise ScenarioError(f"{where}: analysis field '{key}.{field}'; allowed: "
+                                    f"{', '.join(ANALYSIS_SECTIONS[key])}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ScenarioError(f"{where}: analysis field '{key}.{field}' = {value!r}; allowed: a finite number")
 
 
 def check_scenario(doc: Any, source: str) -> Scenario:
-    """Check the top-level shape of a scenario dict; fill optional fields."""
+    """Check the top-level fields of a scenario dict and its analysis; fill the optional fields.
+    (The trajectory, the force and the overrides' values are checked where they are built.)"""
     from ck_contract.errors import ScenarioError
 
+    where = f"scenario {source!r}"
     if not isinstance(doc, dict):
-        raise ScenarioError(f"scenario {source!r} must be a JSON object")
-    for key, kind in _REQUIRED.items():
+        raise ScenarioError(f"{where} must be a JSON object")
+    for key in doc:
+        if key not in _REQUIRED and key not in _OPTIONAL:
+            raise ScenarioError(f"{where}: field {key!r}; allowed: {', '.join((*_REQUIRED, *_OPTIONAL))}")
+    for key, kind in {**_REQUIRED, **_OPTIONAL}.items():
         if key not in doc:
-            raise ScenarioError(f"scenario {source!r} has no {key!r}; allowed: an object with {', '.join(_REQUIRED)}")
+            if key in _REQUIRED:
+                raise ScenarioError(f"{where} has no {key!r}; allowed: an object with {', '.join(_REQUIRED)}")
+            continue
         if not isinstance(doc[key], kind) or isinstance(doc[key], bool):
-            raise ScenarioError(f"scenario {source!r}: {key!r} = {doc[key]!r} has the wrong type")
+            raise ScenarioError(f"{where}: {key!r} = {doc[key]!r} has the wrong type; allowed: {_ALLOWED_TYPE[kind]}")
+    if not _NAME.fullmatch(doc["name"]):
+        raise ScenarioError(f"{where}: name = {doc['name']!r}; allowed: letters, digits, '_', '.' and '-', not "
+                            "starting with '.' or '-' (it names the bag file)")
     if not 0.0 < float(doc["duration_s"]) <= 3600.0:
-        raise ScenarioError(f"scenario {source!r}: duration_s = {doc['duration_s']!r}; allowed: (0, 3600]")
+        raise ScenarioError(f"{where}: duration_s = {doc['duration_s']!r}; allowed: (0, 3600]")
+    for name in doc.get("overrides", {}):
+        if name in RUN_CHOICES:
+            raise ScenarioError(f"{where}: overrides set {name!r}, which the run takes from its arguments; "
+                                "allowed: any other parameter")
+    _check_analysis(doc.get("analysis", {}), where)
     doc.setdefault("summary", "")
     doc.setdefault("overrides", {})
-    doc.setdefault("analysis", {"groups": ["tracking", "preload"]})
+    doc.setdefault("analysis", {"groups": list(DEFAULT_ANALYSIS_GROUPS)})
     return doc

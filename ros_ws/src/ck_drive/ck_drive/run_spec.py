@@ -168,6 +168,13 @@ def _run_choice(name: str, argument: str | None, sources: Mapping[str, Mapping[s
     return str(given[0][1]) if given else default
 
 
+def check_one_scenario(scenario: str | None, scenario_file: str | os.PathLike[str] | None) -> None:
+    """Refuse a scenario name given with a scenario file (which names its scenario itself)."""
+    if scenario is not None and scenario_file:
+        raise ParameterError(f"scenario {scenario!r} with scenario file {str(scenario_file)!r}; allowed: one of the "
+                             "two (the file names its scenario)")
+
+
 def check_step_count(n: int, duration_s: float, period_s: float, max_steps: int) -> None:
     """Refuse a run of more than ``max_steps`` steps, saying how many it would take."""
     if n > max_steps:
