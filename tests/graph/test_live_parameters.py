@@ -105,3 +105,28 @@ def test_a_gain_set_live_is_applied_recorded_reported_and_replayed(tmp_path: Pat
     assert result.returncode == 0, result.stderr
     assert f"change   step {k}" in result.stdout
     assert model_topics(rerun) == model_topics(bag)
+
+
+def test_a_live_value_the_start_checks_would_refuse_is_refused_with_their_reason() -> None:
+    """A live change passes the cross-checks of a run's parameters, with the run's other values:
+    a preload floor one motor cannot hold is refused, as at start, and the node keeps its value."""
+    from rclpy.parameter import Parameter as RclpyParameter
+
+    from ck_drive.domains import DomainLease
+    from ck_slave_force_pkg.slave_node import SlaveNode
+
+    lease = DomainLease()
+    context = Context()
+    rclpy.init(context=context, domain_id=lease.domain_id)
+    try:
+        node = SlaveNode(context=context, namespace="/ck")
+        before = node.params["slave.preload_min_N"]
+        (refused,) = node.set_parameters([RclpyParameter("slave.preload_min_N", value=200_000.0)])
+        assert not refused.successful and "beyond what one motor can hold" in refused.reason, refused.reason
+        (accepted,) = node.set_parameters([RclpyParameter("slave.preload_min_N", value=before + 500.0)])
+        assert accepted.successful, accepted.reason
+        assert node._pending == {"slave.preload_min_N": before + 500.0}
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        lease.release()

@@ -124,6 +124,10 @@ class LockstepNode(Node):
         self.role = role
         self.params = declare_parameters(self, NODE_PARAMETERS[role], LIVE_PARAMETERS[role])
         self._live = LIVE_PARAMETERS[role]
+        given = {name: value.value for name, value in self._parameter_overrides.items() if name in params.SCHEMA}
+        self._run_values: dict[str, Any] = {**params.default_values(), **given}
+        """The run's whole parameter set, as its parameter file gives it (the defaults where it is
+        silent): what a live change is cross-checked against, as the run was before it started."""
         self._pending: dict[str, params.Value] = {}
         self._changes_pub = self.create_publisher(ParameterEvent, PARAMETER_CHANGES_TOPIC, messages.LOCKSTEP_QOS)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -225,9 +229,10 @@ class LockstepNode(Node):
 
     # -- live parameters -----------------------------------------------------------------
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
-        """Accept a set of live parameters whose values the schema allows; they apply at the next
-        step (:meth:`_apply_changes`). rclpy refuses read-only parameters, wrong types and values
-        out of a declared range before this is called."""
+        """Accept a set of live parameters whose values the schema allows and that pass the checks
+        a run's parameters pass before it starts (:func:`ck_contract.params.validate`, with the
+        run's other values); they apply at the next step (:meth:`_apply_changes`). rclpy refuses
+        read-only parameters, wrong types and values out of a declared range before this is called."""
         staged = {}
         if self.params.get("control.drive", "dual") != "dual":
             return SetParametersResult(successful=False, reason=f"node {self.role!r} runs drive "
@@ -240,6 +245,10 @@ class LockstepNode(Node):
                 staged[change.name] = params.check_value(change.name, change.value)
             except ParameterError as exc:
                 return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            params.validate({**self._run_values, **self.params, **self._pending, **staged})
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         self._pending.update(staged)
         return SetParametersResult(successful=True)
 
