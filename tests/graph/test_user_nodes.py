@@ -54,10 +54,14 @@ def test_a_user_class_runs_in_place_of_ours_and_the_bag_names_it(tmp_path: Path)
 def test_a_user_node_that_raises_stops_the_run_naming_it(tmp_path: Path):
     bag = tmp_path / "broken.mcap"
     with pytest.raises(ckdrive.RunFailed, match=r"node 'master' failed: .*BrokenMaster\.compute raised at step 20: "
-                                                r"ZeroDivisionError"):
+                                                r"ZeroDivisionError") as failed:
         ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster}, bag=bag, check=True)
+    assert str(failed.value).count("node 'master' failed") == 1, failed.value
+    assert str(failed.value).endswith(f"(bag {str(bag)!r} marked incomplete)")
     status = read_bag(bag).metadata["run_status"]
     assert status["complete"] == "false" and "BrokenMaster" in status["reason"]
+    with pytest.raises(ckdrive.RunFailed, match=r"\(its temporary bag removed\)$"):  # bag=None: no path to name
+        ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster}, check=True)
     result = ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster})
     assert not result.complete and result.steps < result.n_steps and result.bag_path is None
     assert "ZeroDivisionError" in result.reason

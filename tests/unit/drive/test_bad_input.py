@@ -247,3 +247,13 @@ def test_a_closed_pipe_ends_the_listing_quietly(tmp_path: Path) -> None:
     assert done.stderr == "", done.stderr
     assert done.returncode == 141, "128 + SIGPIPE, as a shell reports a writer whose reader went away"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_error_classes_the_api_names_are_in_ckdrive() -> None:
+    """docs/api.md: a bad input raises a ckdrive.CkDriveError subclass (ParameterError, ScenarioError, BagError)."""
+    import ckdrive
+
+    for name in ("ParameterError", "ScenarioError", "BagError"):
+        assert issubclass(getattr(ckdrive, name), ckdrive.CkDriveError) and name in ckdrive.__all__
+    with pytest.raises(ckdrive.ParameterError, match="carriage.mass_kg"):
+        ckdrive.run("step", overrides={"carriage.mass_kg": -1.0})

@@ -139,6 +139,8 @@ def run(
             outcome = execute(spec, show_progress=progress, nodes=nodes)
         except RunFailed as exc:
             if check or isinstance(exc.__cause__, KeyboardInterrupt):
+                if bag is None:
+                    raise RunFailed(exc.outcome, bag_kept=False) from exc.__cause__
                 raise
             outcome = exc.outcome
         analysis = _analysis(read_bag(path), str(path) if bag is not None else "")

@@ -10,12 +10,13 @@ one of ours in ``run(..., executor="composed", nodes={"master": MyMaster})``: su
 from ck_analysis.api import Analysis, RunResult, analyze, compare, design, export, run, scenarios
 from ck_analysis.compare import format_comparison
 from ck_analysis.table import Table
-from ck_contract.errors import CkDriveError
+from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.lockstep_node import LockstepNode, NodeFailure
 from ck_drive.runner import RunFailed
 from ck_drive.version import __version__
 
 __all__ = [
-    "Analysis", "CkDriveError", "LockstepNode", "NodeFailure", "RunFailed", "RunResult", "Table", "__version__",
-    "analyze", "compare", "design", "export", "format_comparison", "run", "scenarios",
+    "Analysis", "BagError", "CkDriveError", "LockstepNode", "NodeFailure", "ParameterError", "RunFailed", "RunResult",
+    "ScenarioError", "Table", "__version__", "analyze", "compare", "design", "export", "format_comparison", "run",
+    "scenarios",
 ]

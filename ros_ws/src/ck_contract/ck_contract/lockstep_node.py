@@ -278,6 +278,8 @@ class LockstepNode(Node):
                 self.compute(self.step, self._gate.take(self.step))
                 self.step += 1
                 self._waiting_since = time.monotonic()
+        except NodeFailure as exc:
+            self.failure = exc
         except CkDriveError as exc:
             # Raised by housekeeping: out of a callback, the executor would log it with its stack.
             self.failure = NodeFailure(self.role, str(exc))

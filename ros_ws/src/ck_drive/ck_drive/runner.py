@@ -42,10 +42,12 @@ class RunOutcome:
 
 
 class RunFailed(CkDriveError):
-    """A run stopped before its last step; ``outcome`` describes the (closed, incomplete) bag."""
+    """A run stopped before its last step; ``outcome`` describes the (closed, incomplete) bag, which
+    the message names unless it was not kept (``bag_kept`` False: a temporary bag, removed)."""
 
-    def __init__(self, outcome: RunOutcome) -> None:
-        super().__init__(f"run failed: {outcome.reason} (bag {str(outcome.bag_path)!r} marked incomplete)")
+    def __init__(self, outcome: RunOutcome, bag_kept: bool = True) -> None:
+        where = f"bag {str(outcome.bag_path)!r} marked incomplete" if bag_kept else "its temporary bag removed"
+        super().__init__(f"run failed: {outcome.reason} ({where})")
         self.outcome = outcome
 
 
