@@ -76,8 +76,8 @@ class MasterStage:
         error_m = followed.position_m - scale_position_m
         if abs(error_m) > self._limit_m:
             raise FollowingErrorTrip(
-                f"following-error trip at step {k}: |x_ref - x_scale| = {abs(error_m) * 1e3:.3f} mm exceeds "
-                f"protection.following_error_limit_m = {self._limit_m * 1e3:.3f} mm"
+                f"following-error trip at step {k}: |x_ref - x_scale| = {abs(error_m):.6g} m exceeds "
+                f"protection.following_error_limit_m = {self._limit_m:.6g} m"
             )
         if self._pid:
             torque_Nm = self._baseline_step(followed, scale_position_m)

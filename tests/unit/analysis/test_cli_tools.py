@@ -101,6 +101,20 @@ def test_export_of_a_topic_the_bag_lacks_is_one_line_and_writes_nothing(bags: tu
     assert not out.exists()
 
 
+def test_export_to_a_path_of_another_format_or_folder_is_one_line_and_writes_nothing(bags: tuple[Path, Path],
+                                                                                    tmp_path: Path):
+    csv_file = tmp_path / "kept.csv"
+    csv_file.write_text("mine\n", encoding="utf-8")
+    one_error_line(ckdrive_cli("export", bags[0], "--format", "parquet", "--out", csv_file),
+                   f"export to {str(csv_file)!r} as parquet; allowed: a path ending in .parquet")
+    assert csv_file.read_text(encoding="utf-8") == "mine\n"
+    missing = tmp_path / "missing" / "x.csv"
+    done = ckdrive_cli("export", bags[0], "--out", missing)
+    one_error_line(done, f"export to {str(missing)!r}: no such folder")
+    assert ".part" not in done.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.csv"]
+
+
 def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], tmp_path: Path):
     done = ckdrive_cli("analyze", bags[0], "--json", tmp_path / "a.json")
     assert done.returncode == 0, done.stderr

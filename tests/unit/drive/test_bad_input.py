@@ -255,5 +255,5 @@ def test_the_error_classes_the_api_names_are_in_ckdrive() -> None:
 
     for name in ("ParameterError", "ScenarioError", "BagError"):
         assert issubclass(getattr(ckdrive, name), ckdrive.CkDriveError) and name in ckdrive.__all__
-    with pytest.raises(ckdrive.ParameterError, match="carriage.mass_kg"):
+    with pytest.raises(ckdrive.ParameterError, match=r"carriage\.mass_kg"):
         ckdrive.run("step", overrides={"carriage.mass_kg": -1.0})

@@ -26,7 +26,7 @@ from ck_analysis import metrics as m
 from ck_analysis.analyze import analyze_data, format_summary, write_plots
 from ck_analysis.bag import BagData, read_bag
 from ck_analysis.signals import RunSignals, extract_signals, run_params
-from ck_analysis.table import Table, bag_table
+from ck_analysis.table import Table, bag_table, check_export_path
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
 from ck_drive.runner import RunOutcome
 from ck_drive.user_nodes import NodeClasses
@@ -177,7 +177,9 @@ def compare(bags: Sequence[str | Path], plots_dir: str | Path | None = None) -> 
 
 
 def export(bag: str | Path, path: str | Path, fmt: str = "csv", topics: Sequence[str] | None = None) -> Path:
-    """Write the table of ``bag`` (:meth:`Analysis.table`) to ``path`` as ``csv`` or ``parquet``."""
+    """Write the table of ``bag`` (:meth:`Analysis.table`) to ``path`` (ending in ``.csv`` or
+    ``.parquet`` as ``fmt`` says; a file there is replaced) as ``csv`` or ``parquet``."""
+    check_export_path(path, fmt)
     return bag_table(read_bag(bag), topics).write(path, fmt)
 
 

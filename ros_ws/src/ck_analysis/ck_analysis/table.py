@@ -67,11 +67,11 @@ class Table:
 
     def write(self, path: str | Path, fmt: str) -> Path:
         """Write the table as ``csv`` (comma-separated, header row, NaN as an empty cell) or
-        ``parquet``; returns the path. The file is written as ``<path>.part`` and renamed when
-        complete, so a failed write leaves nothing. Raises :class:`BagError` when it cannot be written."""
-        if fmt not in FORMATS:
-            raise BagError(f"export format {fmt!r}; allowed: {', '.join(FORMATS)}")
-        path = Path(path)
+        ``parquet`` to ``path``, which ends in ``.csv`` or ``.parquet`` as ``fmt`` says (a file
+        there is replaced); returns the path. The file is written as ``<path>.part`` and renamed
+        when complete, so a failed write leaves nothing. Raises :class:`BagError` naming ``path``
+        when it cannot be written."""
+        path = check_export_path(path, fmt)
         part = path.with_name(path.name + ".part")
         try:
             if fmt == "parquet":
@@ -85,8 +85,23 @@ class Table:
             part.replace(path)
         except OSError as exc:
             part.unlink(missing_ok=True)
-            raise BagError(f"cannot write {str(path)!r}: {exc}") from None
+            reason = exc.strerror or str(exc).replace(str(part), str(path))
+            raise BagError(f"cannot write {str(path)!r}: {reason}") from None
         return path
+
+
+def check_export_path(path: str | Path, fmt: str) -> Path:
+    """``path`` as a Path; BagError unless ``fmt`` is a format of :data:`FORMATS`, ``path`` ends in
+    its suffix and lies in an existing folder."""
+    if fmt not in FORMATS:
+        raise BagError(f"export format {fmt!r}; allowed: {', '.join(FORMATS)}")
+    path = Path(path)
+    if path.suffix != f".{fmt}":
+        raise BagError(f"export to {str(path)!r} as {fmt}; allowed: a path ending in .{fmt}")
+    if not path.parent.is_dir() or path.is_dir():
+        raise BagError(f"export to {str(path)!r}: {'it is a folder' if path.is_dir() else 'no such folder'}; "
+                       "allowed: a file path in an existing folder")
+    return path
 
 
 def _short(key: str, name: str) -> str:
