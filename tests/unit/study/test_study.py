@@ -128,6 +128,17 @@ def test_bad_spec_is_refused_before_any_run(tmp_path: Path) -> None:
     assert not (tmp_path / "out").exists()
 
 
+def test_a_study_leaves_no_temporary_folder(tmp_path: Path) -> None:
+    spec = tmp_path / "two.yaml"
+    spec.write_text("scenarios: [step]\nparameters:\n  carriage.mass_kg: {values: [9000, 11000]}\n", encoding="utf-8")
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    done = subprocess.run([CKDRIVE, "study", str(spec), "--out", str(tmp_path / "out"), "--no-bags", "--no-progress"],
+                          capture_output=True, text=True, timeout=300, env={**os.environ, "TMPDIR": str(temp)})
+    assert done.returncode == 0, done.stderr
+    assert list(temp.iterdir()) == [], "the pool's fork server folder is removed"
+
+
 def test_plan_hashes_are_the_table_keys(with_bags: Path, spec_file: Path) -> None:
     assert [c.hash for c in plan(load_spec(spec_file))] == [r["hash"] for r in _rows(with_bags)]
     schema = pq.read_schema(with_bags / TABLE_NAME)

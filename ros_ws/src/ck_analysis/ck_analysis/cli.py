@@ -499,7 +499,11 @@ def console_main() -> None:
     sys.stderr.flush()
     # Every output is closed and every child reaped by now. The middleware's C++ singletons (shared
     # memory watchdog, participant factory) are not torn down at interpreter exit: their static
-    # destructors race its own threads and may abort a process that has done all its work.
+    # destructors race its own threads and may abort a process that has done all its work. What
+    # multiprocessing does at exit is done first: it removes its temporary folder (the fork server
+    # socket of a study's pool), which would otherwise be left in /tmp.
+    if "multiprocessing.util" in sys.modules:
+        sys.modules["multiprocessing.util"]._exit_function()
     os._exit(code)
 
 
