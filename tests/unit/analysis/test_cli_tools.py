@@ -159,6 +159,7 @@ def test_an_unknown_scenario_to_print_is_one_error_line():
     (("bench", "--repeats", "two"), ("ckdrive bench", "--repeats", "'two'")),
     (("play",), ("ckdrive play", "bag")),
     (("warp",), ("'warp'", "choose from")),
+    (("run", "step", "--bogus"), ("error: ckdrive run: unrecognized arguments: --bogus", "ckdrive run --help")),
 ])
 def test_a_usage_error_is_one_line_with_exit_code_2(tmp_path: Path, args: tuple[str, ...], words: tuple[str, ...]):
     done = subprocess.run([CKDRIVE, *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)

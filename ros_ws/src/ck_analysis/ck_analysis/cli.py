@@ -23,17 +23,21 @@ EXIT_USAGE = 2
 
 
 class _HelpFormatter(argparse.HelpFormatter):
-    """Every option's help ends with its default: the value, ``off`` for a flag, ``none`` when unset."""
+    """Every option's help ends with its default: the value (a list as its items), ``off`` for a
+    flag, ``none`` when unset; unless the help says it itself (``default`` or ``when not given``)."""
 
     def _get_help_string(self, action: argparse.Action) -> str | None:
         text = action.help or ""
-        if "(default" in text or action.default is argparse.SUPPRESS or (action.nargs == 0 and action.const is None):
+        if ("(default" in text or "when not given" in text or action.default is argparse.SUPPRESS
+                or (action.nargs == 0 and action.const is None)):
             return text
         if action.option_strings or action.nargs in ("?", "*"):
             if isinstance(action, argparse._StoreTrueAction):
                 shown = "off"
             elif action.default is None or action.default == "" or action.default == []:
                 shown = "none"
+            elif isinstance(action.default, list):
+                shown = " ".join(str(item) for item in action.default)
             else:
                 shown = "%(default)s"
             return f"{text} (default: {shown})"
@@ -84,6 +88,7 @@ def _parser() -> argparse.ArgumentParser:
     ap = _Parser(prog="ckdrive", description=__doc__.splitlines()[0].replace("``", ""), formatter_class=_HelpFormatter)
     ap.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    ap.commands = sub.choices  # type: ignore[attr-defined]  # name -> the command's parser
 
     def command(name: str, text: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=text, description=text, formatter_class=_HelpFormatter)
@@ -470,7 +475,10 @@ def one_line(message: str) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ckdrive``; returns the exit code."""
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # named by the command they were given to, as its other usage errors are
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         # SIGINT and SIGTERM end any command on one line (a run closes its bag first).
         with interrupts_raise():

@@ -60,6 +60,8 @@ def parse_set(items: list[str]) -> dict[str, Any]:
         if "=" not in item:
             raise ParameterError(f"--set {item!r}: allowed form is NAME=VALUE")
         name, text = item.split("=", 1)
+        if not text.strip():
+            raise ParameterError(f"--set {item!r}: no value; allowed form is NAME=VALUE")
         try:
             out[name.strip()] = params_mod.yaml_load(text)
         except (yaml.YAMLError, ValueError, RecursionError):  # a date or an int refused, or nesting too deep
@@ -213,8 +215,11 @@ def prepare(
         if executor == "direct":
             raise ParameterError(f"--external {role!r} with executor {executor!r}; allowed: executor 'composed' "
                                  "or 'processes'")
-    if launch_file is not None and (executor != "processes" or not Path(launch_file).is_file()):
-        raise ParameterError(f"launch file {str(launch_file)!r}; allowed: an existing file, with executor 'processes'")
+    if launch_file is not None and not Path(launch_file).is_file():
+        raise ParameterError(f"launch file {str(launch_file)!r} is no file; allowed: an existing launch file")
+    if launch_file is not None and executor != "processes":
+        raise ParameterError(f"launch file {str(launch_file)!r} with executor {executor!r}; allowed: executor "
+                             "'processes'")
     if drive is not None and drive not in DRIVES:
         raise ParameterError(f"drive {drive!r}; allowed: {', '.join(DRIVES)}")
     from_file = dict(params_mod.read_params_file(params_file)) if params_file is not None else {}
