@@ -4,13 +4,16 @@ holds the torques it computed."""
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import WrenchStamped
-from helpers import launched, messages_by_topic, printed_domain, run_status
+from helpers import CKDRIVE, launched, messages_by_topic, printed_domain, run_env, run_status
 from mcap.reader import make_reader
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -127,3 +130,38 @@ def test_an_outside_master_in_a_composed_run_gives_the_bag_of_a_processes_run(tm
     for topic, messages in processes.items():
         if not topic.endswith(("pacing", "parameter_changes")):
             assert composed[topic] == messages, topic
+
+
+def test_the_shipped_master_started_as_the_waiting_line_says_runs_the_runs_scenario(tmp_path: Path) -> None:
+    """The waiting line names the run's parameter file: the shipped master started with it, as
+    the line says, plays the run's scenario (here not the default one) and the run is the direct
+    run, bit for bit."""
+    bag = tmp_path / "outside.mcap"
+    launcher = subprocess.Popen([CKDRIVE, "run", "step", "--executor", "composed", "--external", "master", "--bag",
+                                 str(bag), "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=run_env())
+    master = None
+    try:
+        assert launcher.stderr is not None
+        line = next(line for line in launcher.stderr if "waiting for the outside node 'master'" in line)
+        domain = re.search(r"ROS_DOMAIN_ID=(\d+)", line).group(1)
+        command = re.search(r"\(the shipped node: (master_node [^)]*)\)", line).group(1).split()
+        env = {**run_env(), "ROS_DOMAIN_ID": domain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        master = subprocess.Popen([str(Path(sys.executable).parent / command[0]), *command[1:]], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        _, err = launcher.communicate(timeout=180)
+        assert launcher.returncode == 0, err
+        assert master.wait(timeout=60) == 0, master.communicate()[0]
+    finally:
+        for process in (launcher, master):
+            if process is not None and process.poll() is None:
+                process.kill()
+                process.wait()
+    direct = tmp_path / "direct.mcap"
+    done = subprocess.run([CKDRIVE, "run", "step", "--bag", str(direct), "--no-progress"], capture_output=True,
+                          text=True, timeout=120, env=run_env())
+    assert done.returncode == 0, done.stderr
+    ours, theirs = messages_by_topic(bag), messages_by_topic(direct)
+    for topic, messages in theirs.items():
+        if not topic.endswith(("pacing", "parameter_changes")):
+            assert ours[topic] == messages, topic

@@ -100,8 +100,8 @@ class GraphRun:
     def ask_for_outside_nodes(self) -> None:
         """Tell on stderr what each outside node (``--external``) must do to join the run."""
         for role in self.spec.external:
-            print(outside_node_instructions(role, self.lease.domain_id, self.start_timeout_s), file=sys.stderr,
-                  flush=True)
+            print(outside_node_instructions(role, self.lease.domain_id, self.start_timeout_s, self.params_path),
+                  file=sys.stderr, flush=True)
 
     def close(self) -> None:
         """Free the domain (unless the caller holds it) and the temporary files."""
@@ -310,14 +310,17 @@ def last_error_line(log_path: Path) -> str:
         (line for line in reversed(_log_lines(log_path)) if line and not line.startswith("[INFO]")), "")
 
 
-def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float) -> str:
-    """What an outside node must do to take ``role``'s place in the run (docs/contract.md)."""
+def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float, params_path: Path) -> str:
+    """What an outside node must do to take ``role``'s place in the run (docs/contract.md), and the
+    run's parameter file, scenario included, which the shipped node of the role takes as it is."""
     reads = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") + (f" (step k-{lag})" if lag else " (step k)")
                       for name, lag in wiring.INPUTS[role])
     writes = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") for name in wiring.OUTPUTS[role])
     return (f"waiting for the outside node {role!r}: start it as node {role!r} in namespace {NAMESPACE!r}, "
             f"ROS_DOMAIN_ID={domain_id}; it reads {reads}; it publishes {writes}, each stamped t_k; once matched "
             f"it publishes '{role}' on {NAMESPACE}/{READY_TOPIC} (docs/contract.md); "
+            f"the run's parameters, scenario included, are in {str(params_path)!r} (the shipped node: "
+            f"{role}_node --ros-args -r __ns:={NAMESPACE} --params-file {params_path}); "
             f"the run waits lockstep.start_timeout_s = {start_timeout_s:g} s")
 
 
