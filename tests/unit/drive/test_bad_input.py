@@ -82,6 +82,8 @@ CASES = [
      "analysis field 'step.time_s' = 'x'; allowed: a finite number"),
     ("scenario name leaving the bag folder", lambda d: _scenario_with(d, name="../../evil"),
      "name = '../../evil'; allowed: letters, digits"),
+    ("scenario trajectory of an unknown kind", lambda d: _scenario_with(d, trajectory={"kind": "zigzag"}),
+     "changed.json': trajectory field 'kind' = 'zigzag'"),
     ("scenario argument and scenario file", lambda d: ["sine", *_scenario_with(d)],
      "scenario 'sine' with scenario file"),
     ("negative pace", lambda d: ["--pace", "-1"], "--pace -1.0; allowed: a number >= 0"),

@@ -235,9 +235,14 @@ def prepare(
     merged.update(overrides or {})
     merged.update({"control.drive": drive, "run.scenario": scenario_name, "run.scenario_file": scenario_file})
     p = params_mod.validate(merged)
-    make_trajectory(scenario["trajectory"])
-    make_profile(scenario["force"])
-    resolve_measurements(scenario)
+    try:
+        make_trajectory(scenario["trajectory"])
+        make_profile(scenario["force"])
+        resolve_measurements(scenario)
+    except ScenarioError as exc:
+        if not scenario_file:
+            raise
+        raise ScenarioError(f"scenario {scenario_file!r}: {exc}") from None
     duration_s, period_s = float(scenario["duration_s"]), float(p["control.period_s"])
     check_step_count(n_steps(duration_s, period_s), duration_s, period_s, max_steps)
     path = Path(bag_path) if bag_path is not None else default_bag_path(scenario["name"], drive, executor, bag_root)
