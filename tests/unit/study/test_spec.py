@@ -42,6 +42,8 @@ parameters:
     ("drives: []\nparameters: {friction.mu: {values: [0.003]}}", "drives"),
     ("parameters: {control.drive: {values: [dual]}}", "control.drive"),
     ("fixed: {friction.mu: 0.003}\nparameters: {friction.mu: {values: [0.003]}}", "friction.mu"),
+    ("parameters: {friction.mu: {values: [0.003]}}\nmetrics: [trackin.max_abs_error_um]",
+     "metric 'trackin.max_abs_error_um': no group 'trackin'; allowed: a metric of tracking,"),
 ])
 def test_bad_spec_is_refused_naming_the_entry(body: str, named: str) -> None:
     with pytest.raises(ParameterError, match=named.replace(".", r"\.")):

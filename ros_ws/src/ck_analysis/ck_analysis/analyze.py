@@ -48,6 +48,8 @@ PROTECTION = "protection"
 CONTACT, HOLD, DRIVE_COST = "contact", "hold", "drive_cost"
 """Groups computed for every run: flank contact of each pinion, standstill in each dwell, what the
 run costs the motors and the teeth."""
+METRIC_GROUPS = (*GROUPS, PROTECTION, CONTACT, HOLD, DRIVE_COST)
+"""Every group of metrics an analysis may report (``GROUP.METRIC`` in a study's rows)."""
 HOLD_SETTLE_S = 0.1
 """In-position time of a dwell (s): the hold window starts this long after the reference arrives
 (about seven position-loop time constants 1/Kp at the default Kp = 67/s), and not before the scale
@@ -597,7 +599,7 @@ def format_summary(result: Mapping[str, Any]) -> str:
                if "command_min_kN" in preload else "")
         )
     lines.append(f"{'group':<12} {'metric':<28} {'value':>12}  unit")
-    for group in (*GROUPS, PROTECTION, CONTACT, HOLD, DRIVE_COST):
+    for group in METRIC_GROUPS:
         for name, value in result.get(group, {}).items():
             lines.append(f"{group:<12} {name:<28} {value:>12.4g}  {_unit(name)}")
     lines.extend(f"change   step {c['step']} ({c['time_s']:g} s): {c['node']} {c['name']} {c['old']!r} -> {c['new']!r}"

@@ -104,6 +104,13 @@ class Case:
         return dataclasses.replace(self.spec, bag_path=bag_path)
 
 
+def metric_groups() -> tuple[str, ...]:
+    """The metric groups a run's row has columns of (``GROUP.METRIC``)."""
+    from ck_analysis.analyze import METRIC_GROUPS
+
+    return METRIC_GROUPS
+
+
 def _error(source: str, message: str) -> ParameterError:
     return ParameterError(f"study {source}: {message}")
 
@@ -165,6 +172,11 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
     metrics = doc.get("metrics", list(DEFAULT_METRICS))
     if not isinstance(metrics, list) or not metrics or not all(isinstance(x, str) and "." in x for x in metrics):
         raise _error(source, f"metrics = {metrics!r}; allowed: a non-empty list of GROUP.METRIC names")
+    groups = metric_groups()
+    for metric in metrics:
+        if metric.split(".", 1)[0] not in groups:
+            raise _error(source, f"metric {metric!r}: no group {metric.split('.', 1)[0]!r}; allowed: a metric of "
+                         f"{', '.join(groups)} (docs/metrics.md)")
     return StudySpec(source, seed, samples, scenarios, drives, strategies, fixed, parameters, tuple(metrics), text)
 
 

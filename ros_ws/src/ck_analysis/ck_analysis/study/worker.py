@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ck_analysis.analyze import CONTACT, DRIVE_COST, GROUPS, HOLD, PROTECTION, analyze_bag
-from ck_analysis.study.spec import Case
+from ck_analysis.analyze import analyze_bag
+from ck_analysis.study.spec import Case, metric_groups
 from ck_contract.errors import CkDriveError
 from ck_drive.runner import RunFailed, execute
 
@@ -37,7 +37,7 @@ def ignore_interrupts() -> None:
 def metric_columns(result: dict[str, Any]) -> dict[str, float]:
     """``GROUP.METRIC`` -> value of every metric :func:`analyze_bag` computed."""
     return {f"{group}.{name}": value
-            for group in (*GROUPS, PROTECTION, CONTACT, HOLD, DRIVE_COST)
+            for group in metric_groups()
             for name, value in result.get(group, {}).items()}
 
 
