@@ -59,14 +59,16 @@ def free_port() -> int:
         return probe.getsockname()[1]
 
 
-def start_run(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
+def start_run(bag: Path, scenario: str | None = "reversal_disturbance", env: Mapping[str, str] | None = None,
               extra: tuple[str, ...] = (), executor: str = "processes", job_control: bool = False,
               ) -> subprocess.Popen[str]:
     """``ckdrive run SCENARIO --executor EXECUTOR --bag BAG EXTRA...`` as a child of this process
-    (environment ``env``, default :func:`run_env`). ``job_control``: in a process group of its own
-    with the default signal dispositions, as a shell with job control starts a job."""
+    (environment ``env``, default :func:`run_env`; no SCENARIO when None, for a ``--scenario-file``
+    in ``extra``). ``job_control``: in a process group of its own with the default signal
+    dispositions, as a shell with job control starts a job."""
     return subprocess.Popen(
-        [CKDRIVE, "run", scenario, "--executor", executor, "--bag", str(bag), "--no-progress", *extra],
+        [CKDRIVE, "run", *([scenario] if scenario else []), "--executor", executor, "--bag", str(bag),
+         "--no-progress", *extra],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env() if env is None else dict(env),
         process_group=0 if job_control else None,
     )
@@ -88,7 +90,7 @@ def stop_run(launcher: subprocess.Popen[str]) -> None:
 
 
 @contextmanager
-def launched(bag: Path, scenario: str = "reversal_disturbance", env: Mapping[str, str] | None = None,
+def launched(bag: Path, scenario: str | None = "reversal_disturbance", env: Mapping[str, str] | None = None,
              extra: tuple[str, ...] = (), executor: str = "processes", job_control: bool = False,
              ) -> Iterator[subprocess.Popen[str]]:
     """:func:`start_run`, stopped with :func:`stop_run` when the block exits."""

@@ -33,7 +33,7 @@ def scenario_file(folder: Path, name: str, force: dict[str, Any]) -> Path:
 
 def run_failing(bag: Path, scenario: Path, executor: str) -> str:
     """Run ``scenario`` through the CLI; it must fail on one ``error:`` line, which is returned."""
-    with launched(bag, extra=("--scenario-file", str(scenario)), executor=executor) as launcher:
+    with launched(bag, None, extra=("--scenario-file", str(scenario)), executor=executor) as launcher:
         out, err = launcher.communicate(timeout=RUN_TIMEOUT_S)
     assert launcher.returncode == 1, out + err
     assert err.startswith("error: run failed: ") and err.count("\n") == 1, err
