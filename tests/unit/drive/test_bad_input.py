@@ -262,3 +262,15 @@ def test_the_error_classes_the_api_names_are_in_ckdrive() -> None:
         assert issubclass(getattr(ckdrive, name), ckdrive.CkDriveError) and name in ckdrive.__all__
     with pytest.raises(ckdrive.ParameterError, match=r"carriage\.mass_kg"):
         ckdrive.run("step", overrides={"carriage.mass_kg": -1.0})
+
+
+def test_the_api_runs_a_scenario_file_and_refuses_a_name_beside_it(tmp_path: Path) -> None:
+    import ckdrive
+    from ck_contract.scenarios import builtin_scenario
+
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps({**builtin_scenario("step"), "name": "short", "duration_s": 0.05}), encoding="utf-8")
+    result = ckdrive.run(scenario_file=path)
+    assert result.complete and result.steps == 50
+    with pytest.raises(ckdrive.ParameterError, match="scenario 'sine' with scenario file"):
+        ckdrive.run("sine", scenario_file=path)

@@ -27,7 +27,7 @@ from ck_analysis.analyze import analyze_data, format_summary, write_plots
 from ck_analysis.bag import BagData, read_bag
 from ck_analysis.signals import RunSignals, extract_signals, run_params
 from ck_analysis.table import Table, bag_table, check_export_path
-from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
 from ck_drive.runner import RunOutcome
 from ck_drive.user_nodes import NodeClasses
 
@@ -101,7 +101,7 @@ def analyze(bag: str | Path) -> Analysis:
 
 
 def run(
-    scenario: str = DEFAULT_SCENARIO,
+    scenario: str | None = None,
     *,
     scenario_file: str | Path | None = None,
     drive: str = "dual",
@@ -113,7 +113,8 @@ def run(
     progress: bool = False,
     check: bool = False,
 ) -> RunResult:
-    """Run ``scenario`` (a built-in name, or the JSON ``scenario_file``) and analyse its bag.
+    """Run ``scenario`` (a built-in name; ``None``: the default scenario, or the JSON
+    ``scenario_file``, which names its scenario itself) and analyse its bag.
 
     ``drive``: ``dual`` or ``single`` (the baseline); ``executor``: ``direct``, ``composed`` or
     ``processes``; ``params_file`` (ROS 2 parameter YAML) and ``overrides`` (name -> value) go
