@@ -56,8 +56,10 @@ def test_every_option_of_every_command_has_help_that_shows_its_default():
             if isinstance(action, argparse._HelpAction):
                 continue
             assert action.help, f"{name} {action.dest}: no help"
-            if action.option_strings:
-                assert "(default: " in formatter._get_help_string(action), f"{name} {action.option_strings}"
+            if action.option_strings:  # the default, or in words what happens when the option is not given
+                shown = formatter._get_help_string(action)
+                assert "(default: " in shown or "when not given" in shown, f"{name} {action.option_strings}"
+                assert "(default: none)" not in shown or "when not given" not in shown, shown
     done = ckdrive_cli("export", "--help")
     assert done.returncode == 0 and "(default: csv)" in done.stdout
 
