@@ -169,3 +169,17 @@ def test_a_usage_error_is_one_line_with_exit_code_2(tmp_path: Path, args: tuple[
     assert done.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), done.stderr
     assert all(w in lines[0] for w in words), lines[0]
     assert done.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (("design", "--set", "control.drive=single"), ("design of control.drive 'single'; allowed: 'dual'",)),
+    (("design", "--set", "control.drive=single_pid"), ("design of control.drive 'single_pid'",)),
+    (("design", "--json", "/nonexistent-folder/x.json"), ("--json", "does not exist")),
+    (("analyze", "BAG", "--plots", "/proc/no-such-folder"), ("--plots", "cannot create the folder")),
+])
+def test_design_and_analyze_outputs_and_drives_are_refused_on_one_line(bags: tuple[Path, Path], tmp_path: Path,
+                                                                        args: tuple[str, ...], words: tuple[str, ...]):
+    done = ckdrive_cli(*(str(bags[0]) if a == "BAG" else a for a in args))
+    one_error_line(done, *words)
+    assert "Traceback" not in done.stderr
+    assert done.stdout == "" or args[0] == "analyze"  # a folder /proc refuses is found when made, after the summary

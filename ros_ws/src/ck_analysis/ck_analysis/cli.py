@@ -160,7 +160,8 @@ def _parser() -> argparse.ArgumentParser:
 
     de = command("design", "gear strength, stiffness, modes, loop margins, tuners")
     _json_arg(de, "every design quantity")
-    de.add_argument("--plots", metavar="DIR", help="write Bode, mode and tuner figures (PNG) here")
+    de.add_argument("--plots", metavar="DIR", help="write Bode (position, force, baseline loops), "
+                                                  "disturbance-rejection and identification figures (PNG) here")
     _add_param_args(de)
 
     pa = command("paper", "run every scenario for both drives and write report.md, report.html")
@@ -276,7 +277,7 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
     if a.json:
         _write_json(a.json, result)
     if a.plots:
-        Path(a.plots).mkdir(parents=True, exist_ok=True)
+        make_output_dir(a.plots, "--plots")
         write_plots(a.bag, result, a.plots)
     return 0
 
@@ -346,9 +347,13 @@ def _cmd_design(a: argparse.Namespace) -> int:
     from ck_contract import params
     from ck_drive.run_spec import parse_set
 
+    if a.json:
+        check_output_file(a.json, "--json")
+    if a.plots:
+        check_output_dir(a.plots, "--plots")
     p = params.load(a.params, parse_set(a.set))
     if a.plots:
-        Path(a.plots).mkdir(parents=True, exist_ok=True)
+        make_output_dir(a.plots, "--plots")
     result = run_design(p, json_path=a.json, plots_dir=a.plots)
     print(format_design(result))
     return 0
@@ -466,6 +471,15 @@ def check_output_dir(path: str, flag: str) -> None:
         raise CkDriveError(f"{flag} {path!r} {what}; allowed: a folder")
     if not os.access(existing, os.W_OK | os.X_OK):
         raise CkDriveError(f"{flag} {path!r}: folder {str(existing)!r} is not writable")
+
+
+def make_output_dir(path: str, flag: str) -> None:
+    """Create output folder ``path`` (and its parents); CkDriveError naming ``flag`` when it cannot be."""
+    try:
+        Path(path).mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CkDriveError(f"{flag} {path!r}: cannot create the folder: {exc.strerror or exc}; allowed: a folder "
+                           "this user may create") from None
 
 
 def one_line(message: str) -> str:

@@ -41,6 +41,7 @@ from ck_analysis.design.tuning import (
 )
 from ck_analysis.schema import versioned
 from ck_contract.derived import derive
+from ck_contract.errors import ParameterError
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
@@ -235,7 +236,12 @@ def _tuning(p: Params) -> dict[str, Any]:
 def run_design(params: Params, json_path: str | Path | None = None, plots_dir: str | Path | None = None,
                tune_gains: bool = True, identification: bool = True) -> dict[str, Any]:
     """Design check of ``params``; optional JSON file and PNG plots. ``tune_gains`` adds the tuner's
-    gains (about 20 s), ``identification`` the nonlinear-plant cross-check (about 2 s)."""
+    gains (about 20 s), ``identification`` the nonlinear-plant cross-check (about 2 s). The report
+    is of the dual drive (``control.drive`` = ``dual``; it holds the baseline PID's loop and the
+    one-motor cascade's tuned gains): another drive raises :class:`ParameterError`."""
+    if params["control.drive"] != "dual":
+        raise ParameterError(f"design of control.drive {params['control.drive']!r}; allowed: 'dual' (the report "
+                             "designs the dual drive, with the baseline PID's loop and the one-motor cascade's gains)")
     p = dict(params)
     stiff = stiffness_report(p)
     strength = strength_check(p)
