@@ -29,6 +29,9 @@ def test_every_numeric_group_is_compared_whatever_its_name():
     }
     text = format_comparison(comparison)
     assert "Δ b" in text and "contact.min_flank_force_kN" in text
+    # a group that also holds other values (a paced run's policy and held steps) gives its numbers
+    paced = _result("p.mcap", pacing={"deadline_misses": 4, "on_deadline_miss": "hold", "held": [3, 9]})
+    assert metric_rows(paced) == {"pacing.deadline_misses": 4.0}
 
 
 def test_two_runs_compared_with_overlaid_figures(tmp_path: Path):

@@ -1,8 +1,9 @@
 """``ckdrive compare``: the metrics of several recorded runs side by side, and their traces overlaid.
 
 Every metric of :func:`ck_analysis.analyze.analyze_bag` is taken as it comes: each entry of the
-analysis that is a group of numbers (``tracking``, ``protection`` …) gives one row per metric,
-named ``group.metric``, so a group the analysis gains later is compared with no change here.
+analysis that is a group of numbers (``tracking``, ``protection``, ``pacing`` …) gives one row per
+numeric metric, named ``group.metric``, so a group the analysis gains later is compared with no
+change here.
 A row's ``differences`` are each run's value minus the first run's (``None`` where either lacks
 the metric). The figures overlay, for every run, the positioning error, the mesh forces and the
 measured and commanded preload against time.
@@ -27,13 +28,13 @@ IDENTITY = ("bag", "scenario", "drive", "executor", "complete", "steps")
 
 
 def metric_rows(result: Mapping[str, Any]) -> dict[str, float]:
-    """``group.metric`` -> value of every numeric metric in one analysis result."""
+    """``group.metric`` -> value of every numeric metric in one analysis result (of a group that
+    also holds other values, such as ``pacing``'s policy and held steps, its numbers)."""
     rows: dict[str, float] = {}
     for group, values in result.items():
-        if isinstance(values, Mapping) and values and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in values.values()
-        ):
-            rows.update({f"{group}.{name}": float(v) for name, v in values.items()})
+        if isinstance(values, Mapping):
+            rows.update({f"{group}.{name}": float(v) for name, v in values.items()
+                         if isinstance(v, (int, float)) and not isinstance(v, bool)})
     return rows
 
 
