@@ -83,6 +83,35 @@ def test_topics_are_chosen_by_full_or_relative_name(bag: Path) -> None:
     assert f"{count} messages on 2 topics" in done.stdout and f"played {count} messages" in done.stdout
 
 
+def played_on_a_clock_of_its_own(path: Path, publish_cost_ns: int) -> tuple[int, int, int]:
+    """One pass over the bag at ``path`` on a simulated clock that only publishing (``publish_cost_ns``
+    a message) and sleeping move: messages played, worst lateness (ns), messages in the bag."""
+    from ck_drive.play import Bag, PlayOptions, play_pass
+
+    now = [0]
+
+    def publish(_topic: str, _log_ns: int, _data: bytes) -> None:
+        now[0] += publish_cost_ns
+
+    def sleep_s(seconds: float) -> None:
+        now[0] += round(seconds * 1e9)
+
+    recorded = Bag(path)
+    played = play_pass(recorded, [x.name for x in recorded.select(None)], PlayOptions(), publish,
+                       clock_ns=lambda: now[0], sleep_s=sleep_s)
+    return played.messages, played.worst_late_ns, sum(recorded.counts.values())
+
+
+def test_a_pass_tells_how_late_its_latest_message_was(bag: Path) -> None:
+    """A publisher that takes no time plays every message on time; one that takes 1 ms a message
+    falls behind the 12 messages each 1 ms step of the bag holds."""
+    played, late_ns, count = played_on_a_clock_of_its_own(bag, 0)
+    assert played == count and late_ns == 0
+    played, late_ns, count = played_on_a_clock_of_its_own(bag, 1_000_000)
+    # the last message, due 0.599 s after the first, goes out after count - 1 ms of publishing
+    assert played == count and late_ns == (count - 1) * 1_000_000 - 599 * 1_000_000
+
+
 @pytest.mark.parametrize(("args", "message"), [
     (("--topics", "/ck/nope"), "--topics '/ck/nope': no such topic"),
     (("--rate", "0"), "--rate 0.0; allowed: a number > 0"),

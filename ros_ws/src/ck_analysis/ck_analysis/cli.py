@@ -300,8 +300,17 @@ def _cmd_play(a: argparse.Namespace) -> int:
                 tap.close()
     finally:
         lease.release()
-    print(f"played {played} messages")
+    late_s = played.worst_late_ns / 1e9
+    behind = f"{late_s:.3g} s" if late_s >= 1.0 else f"{late_s * 1e3:.3g} ms"
+    print(f"played {played.messages} messages, the latest {behind} behind its time")
+    if late_s > PLAY_BEHIND_S:
+        print(f"note: playing fell up to {late_s:.3g} s behind --rate {a.rate:g}: this machine publishes these "
+              "topics no faster; fewer --topics or a lower --rate keep the times")
     return 0
+
+
+PLAY_BEHIND_S = 0.1
+"""Lateness (s) of a played message beyond which ``play`` says the machine did not keep the rate."""
 
 
 def _cmd_scenarios(a: argparse.Namespace) -> int:

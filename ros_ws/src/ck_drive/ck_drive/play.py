@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -169,15 +169,27 @@ class PlayOptions:
 Publish = Callable[[str, int, bytes], None]
 
 
+class Played(NamedTuple):
+    """What playing did: the messages played, and how late (ns) the latest of them was against its
+    time (``(log time − first) / rate`` after the pass began)."""
+
+    messages: int
+    worst_late_ns: int
+
+    def __add__(self, other: object) -> Played:
+        assert isinstance(other, Played)
+        return Played(self.messages + other.messages, max(self.worst_late_ns, other.worst_late_ns))
+
+
 def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Publish,
-              clock_ns: Callable[[], int] = time.monotonic_ns, sleep_s: Callable[[float], None] = time.sleep) -> int:
+              clock_ns: Callable[[], int] = time.monotonic_ns, sleep_s: Callable[[float], None] = time.sleep) -> Played:
     """One pass over the bag: ``publish(topic, log time ns, data)`` of every message of ``topics``
-    at its wall time, and of ``/clock`` every 1/clock_Hz when asked. Returns the messages played."""
+    at its wall time, and of ``/clock`` every 1/clock_Hz when asked."""
     start_ns: int | None = None
     first_log_ns = 0
     clock_every_ns = None if options.clock_Hz is None else round(1e9 / options.clock_Hz)
     next_clock_ns = 0
-    played = 0
+    played = worst_late_ns = 0
     for topic, log_ns, data in bag.messages(topics):
         if start_ns is None:
             start_ns, first_log_ns = clock_ns(), log_ns
@@ -193,18 +205,19 @@ def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Pu
             if now >= due_ns:
                 break
             sleep_s((wake - now) / 1e9)
+        worst_late_ns = max(worst_late_ns, now - due_ns)
         publish(topic, log_ns, data)
         played += 1
-    return played
+    return Played(played, worst_late_ns)
 
 
 def play(
     bag: Bag, options: PlayOptions, lease: DomainLease, taps: Sequence[Tap] = (),
     announce: Callable[[str], None] = print,
-) -> int:
+) -> Played:
     """Play ``bag`` with ``options`` (checked by the caller) in the domain of ``lease`` (the one
     a run would take: ``DomainLease.for_environment``), printed through ``announce``; returns the
-    messages played."""
+    messages played and the worst lateness."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -239,7 +252,7 @@ def play(
                 for tap in taps:
                     tap.message(topic, log_ns, data)
 
-            played = 0
+            played = Played(0, 0)
             while True:
                 time.sleep(options.delay_s)
                 played += play_pass(bag, [x.name for x in chosen], options, publish)
