@@ -114,7 +114,8 @@ def test_a_pass_tells_how_late_its_latest_message_was(bag: Path) -> None:
 
 @pytest.mark.parametrize(("args", "message"), [
     (("--topics", "/ck/nope"), "--topics '/ck/nope': no such topic"),
-    (("--rate", "0"), "--rate 0.0; allowed: a number > 0"),
+    (("--rate", "0"), "--rate 0.0; allowed: a finite number > 0"),
+    (("--rate", "inf"), "--rate inf; allowed: a finite number > 0"),
 ])
 def test_bad_options_are_refused_on_one_line(bag: Path, args: tuple[str, ...], message: str) -> None:
     done = subprocess.run([CKDRIVE, "play", str(bag), *args], capture_output=True, text=True, timeout=60)

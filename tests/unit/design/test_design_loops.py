@@ -121,3 +121,13 @@ def test_force_bandwidth_target_is_flagged_against_the_first_mode(params) -> Non
     near_mode, shortfall = check_targets(params)
     assert "first mode / 2" in near_mode
     assert "below the 50 Hz target" in shortfall
+
+
+def test_the_paper_row_of_the_position_margin_says_when_the_kp_is_not_the_tuned_one():
+    from ck_analysis.design.report import TARGETS, _position_margin_note
+
+    target = TARGETS.position_phase_margin_deg
+    params = {"master.position_gain_per_s": 80.0}
+    assert _position_margin_note(target, params).startswith("the tuner's target")
+    assert _position_margin_note(51.2, params) == (f"off the tuner's {target:g}° target: "
+                                                   "master.position_gain_per_s = 80 is not the Kp solved for it")

@@ -1,4 +1,4 @@
-"""``ckdrive paper``: every scenario on both drives and the sensitivity runs, then the report.
+"""``ckdrive paper``: every scenario on every drive (dual, single, single_pid), the sensitivity runs, the report.
 
 :func:`run_paper` runs each job (a scenario on one drive, with optional parameter overrides) in
 a process pool on the chosen executor, longest first, with a progress bar over the runs. Each
@@ -77,7 +77,7 @@ class JobOutput:
 
 
 def plan_jobs(scenarios: Sequence[str], sensitivity: bool) -> list[Job]:
-    """Each scenario on both drives and, with ``sensitivity``, the sensitivity runs (and their
+    """Each scenario on every drive and, with ``sensitivity``, the sensitivity runs (and their
     nominal run); longest simulated duration first, so the pool ends together."""
     def duration_s(scenario: str) -> float:
         return float(builtin_scenario(scenario)["duration_s"])
@@ -230,7 +230,7 @@ def run_paper(
     scenarios: Sequence[str] = SCENARIO_NAMES,
     sensitivity: bool = True,
 ) -> dict[str, Any]:
-    """Run ``scenarios`` on both drives (and the sensitivity runs), write the report; the results.
+    """Run ``scenarios`` on every drive (and the sensitivity runs), write the report; the results.
 
     ``jobs`` runs go in parallel, each on ``executor``. Raises :class:`ParameterError` for an
     unknown executor or a bad ``jobs``, :class:`ScenarioError` for an unknown scenario and

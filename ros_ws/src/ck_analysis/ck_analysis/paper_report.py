@@ -44,6 +44,7 @@ def fmt(value: float | None) -> str:
     """A number for a table: three significant digits, no exponent below 10⁴; ``—`` for none."""
     if value is None:
         return "—"
+    value += 0.0  # -0.0 reads as 0
     if abs(value) >= 1000.0:
         return f"{value:,.0f}"
     return f"{value:.3g}"
@@ -388,7 +389,8 @@ def render_report(results: Mapping[str, Any], tables: Sequence[Table], figures: 
         f"# {REPORT_TITLE}",
         "",
         f"Made by `ckdrive paper` (executor `{results.get('executor', '')}`, {results.get('jobs', '')} jobs) in "
-        f"{fmt(lookup(results, ('wall_s',)))} s: every scenario on the dual drive and on the single-motor baseline, "
+        f"{fmt(lookup(results, ('wall_s',)))} s: every scenario on the dual drive and on both single-motor "
+        "baselines (the commissioned cascade and the paper's PID), "
         "and the sensitivity runs. Every number comes from a bag in `bags/`; all of them are in `results.json`. "
         "Metric definitions: docs/metrics.md. Paper values: the paper's prose (its tables were lost).",
         "",

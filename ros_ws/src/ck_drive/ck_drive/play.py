@@ -159,7 +159,7 @@ class PlayOptions:
     def check(self) -> None:
         """:class:`CkDriveError` naming the first bad option."""
         if not self.rate > 0 or self.rate == float("inf"):
-            raise CkDriveError(f"--rate {self.rate!r}; allowed: a number > 0 (1 = real time)")
+            raise CkDriveError(f"--rate {self.rate!r}; allowed: a finite number > 0 (1 = real time)")
         if self.clock_Hz is not None and not 0 < self.clock_Hz < float("inf"):
             raise CkDriveError(f"--clock {self.clock_Hz!r}; allowed: a frequency in Hz > 0")
         if not 0 <= self.delay_s < float("inf"):

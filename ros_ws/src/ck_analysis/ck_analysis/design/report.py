@@ -186,6 +186,15 @@ def _fraction_note(result: Mapping[str, Any]) -> str:
             f"({speed})")
 
 
+def _position_margin_note(phase_margin_deg: float, p: Params) -> str:
+    """Whether the position loop's phase margin is the tuner's target, or the parameters' Kp moved it."""
+    target = TARGETS.position_phase_margin_deg
+    if abs(phase_margin_deg - target) <= BINDING_TOLERANCE * target:
+        return "the tuner's target: Kp is solved for it on this plant"
+    return (f"off the tuner's {target:g}° target: master.position_gain_per_s = "
+            f"{float(p['master.position_gain_per_s']):g} is not the Kp solved for it")
+
+
 def _force_note(result: Mapping[str, Any]) -> str:
     force = result["loops"]["force"]
     bandwidth, target = result["force_loop_bandwidth_Hz"], TARGETS.force_bandwidth_Hz
@@ -207,8 +216,7 @@ def _paper_rows(result: Mapping[str, Any], p: Params) -> list[dict[str, Any]]:
     base = loops["baseline"]
     return [
         {"quantity": "position loop phase margin", "unit": "deg", "ours": result["phase_margin_deg"],
-         "paper": PAPER["phase_margin_deg"],
-         "note": "the tuner's target: Kp is solved for it on this plant"},
+         "paper": PAPER["phase_margin_deg"], "note": _position_margin_note(result["phase_margin_deg"], p)},
         {"quantity": "position loop gain margin", "unit": "dB", "ours": result["gain_margin_dB"],
          "paper": PAPER["gain_margin_dB"], "note": _fraction_note(result)},
         {"quantity": "force loop closed-loop bandwidth", "unit": "Hz", "ours": result["force_loop_bandwidth_Hz"],
