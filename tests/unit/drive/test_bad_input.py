@@ -72,6 +72,8 @@ CASES = [
     ("scenario summary not text", lambda d: _scenario_with(d, summary=3), "'summary' = 3 has the wrong type; allowed"),
     ("scenario duration as text", lambda d: _scenario_with(d, duration_s="0.6"), "allowed: a number in (0, 3600]"),
     ("scenario overrides a list", lambda d: _scenario_with(d, overrides=[1, 2]), "'overrides' = [1, 2]"),
+    ("scenario overrides a bad value", lambda d: _scenario_with(d, overrides={"carriage.mass_kg": -1.0}),
+     "changed.json' overrides: parameter 'carriage.mass_kg'"),
     ("scenario overrides a run choice", lambda d: _scenario_with(d, overrides={"run.scenario": "sine"}),
      "overrides set 'run.scenario'"),
     ("scenario analysis group unknown", lambda d: _scenario_with(d, analysis={"groups": ["tracking", "speed"]}),

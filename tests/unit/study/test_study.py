@@ -125,6 +125,7 @@ def test_bad_spec_is_refused_before_any_run(tmp_path: Path) -> None:
     assert done.returncode == 1
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "friction.mu" in lines[0] and "0.9" in lines[0]
+    assert str(spec) in lines[0], "the study file is named"
     assert not (tmp_path / "out").exists()
 
 

@@ -229,6 +229,11 @@ def prepare(
     # A scenario file names its scenario itself: the name argument then only labels the run.
     scenario_name = _run_choice("run.scenario", None if scenario_file else scenario_name, sources, DEFAULT_SCENARIO)
     scenario = load_scenario(scenario_name, scenario_file)
+    for name, value in scenario.get("overrides", {}).items():
+        try:
+            params_mod.check_value(name, value)
+        except ParameterError as exc:
+            raise ParameterError(f"scenario {scenario_file or scenario_name!r} overrides: {exc}") from None
     merged: dict[str, Any] = dict(params_mod.default_values())
     merged.update(scenario.get("overrides", {}))
     merged.update(from_file)

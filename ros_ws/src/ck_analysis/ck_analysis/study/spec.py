@@ -148,11 +148,14 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
     if "parameters" in doc and (not isinstance(raw_parameters, Mapping) or not raw_parameters):
         raise _error(source, f"parameters = {raw_parameters!r}; allowed: a non-empty mapping NAME: {{KIND: ...}}, "
                      "or no entry")
-    parameters = {str(name): parse_variation(str(name), entry) for name, entry in raw_parameters.items()}
     fixed_raw = doc.get("fixed", {})
     if not isinstance(fixed_raw, Mapping):
         raise _error(source, f"fixed = {fixed_raw!r}; allowed: a mapping NAME: VALUE")
-    fixed = {str(name): params_mod.check_value(str(name), value) for name, value in fixed_raw.items()}
+    try:
+        parameters = {str(name): parse_variation(str(name), entry) for name, entry in raw_parameters.items()}
+        fixed = {str(name): params_mod.check_value(str(name), value) for name, value in fixed_raw.items()}
+    except ParameterError as exc:
+        raise _error(source, str(exc)) from None
     reserved = [name for name in (*parameters, *fixed) if name in RESERVED or (strategies and name == STRATEGY)]
     if reserved:
         raise _error(source, f"parameter {reserved[0]!r} is set by the case axes; allowed: the scenarios, "
