@@ -651,37 +651,28 @@ def _joint_series(channel: _Channel) -> JointStateSeries:
     )
 
 
-def _vector_array(channel: _Channel, field: str) -> np.ndarray:
-    """``[messages, 3]`` array of one WrenchStamped vector (x, y, z)."""
+def _float64_array(channel: _Channel, field: str, count: int) -> np.ndarray:
+    """``[messages, count]`` array of a field of ``count`` float64 values (a WrenchStamped vector:
+    x, y, z; a Temperature's temperature or variance: one)."""
     arrays = [
-        part.float64s[field] if isinstance(part, _Block)
-        else np.array([getattr(value, field) for value in part], dtype=float).reshape(len(part), 3)
+        part.float64s[field].reshape(len(part.stamp_ns), count) if isinstance(part, _Block)
+        else np.array([getattr(value, field) for value in part], dtype=float).reshape(len(part), count)
         for part in channel.parts
     ]
-    return np.concatenate(arrays) if arrays else np.empty((0, 3))
+    return np.concatenate(arrays) if arrays else np.empty((0, count))
 
 
 def _wrench_series(channel: _Channel) -> WrenchSeries:
     frame_id = _constant(_firsts(channel, "frame_id"), "frame id", channel.topic) or ""
     force_field, torque_field = cdr.WRENCH_VECTORS
     return WrenchSeries(
-        _stamps_ns(channel), frame_id, _vector_array(channel, force_field), _vector_array(channel, torque_field)
+        _stamps_ns(channel), frame_id, _float64_array(channel, force_field, 3), _float64_array(channel, torque_field, 3)
     )
-
-
-def _scalar_array(channel: _Channel, field: str) -> np.ndarray:
-    """One value per message of a field that holds one float64 (a Temperature's)."""
-    arrays = [
-        part.float64s[field].reshape(-1) if isinstance(part, _Block)
-        else np.array([getattr(value, field) for value in part], dtype=float)
-        for part in channel.parts
-    ]
-    return np.concatenate(arrays) if arrays else np.empty(0)
 
 
 def _temperature_series(channel: _Channel) -> TemperatureSeries:
     frame_id = _constant(_firsts(channel, "frame_id"), "frame id", channel.topic) or ""
-    temperature, variance = (_scalar_array(channel, field) for field in cdr.TEMPERATURE_FIELDS)
+    temperature, variance = (_float64_array(channel, field, 1)[:, 0] for field in cdr.TEMPERATURE_FIELDS)
     return TemperatureSeries(_stamps_ns(channel), frame_id, temperature, variance)
 
 

@@ -176,10 +176,6 @@ class Played(NamedTuple):
     messages: int
     worst_late_ns: int
 
-    def __add__(self, other: object) -> Played:
-        assert isinstance(other, Played)
-        return Played(self.messages + other.messages, max(self.worst_late_ns, other.worst_late_ns))
-
 
 def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Publish,
               clock_ns: Callable[[], int] = time.monotonic_ns, sleep_s: Callable[[float], None] = time.sleep) -> Played:
@@ -255,7 +251,8 @@ def play(
             played = Played(0, 0)
             while True:
                 time.sleep(options.delay_s)
-                played += play_pass(bag, [x.name for x in chosen], options, publish)
+                one = play_pass(bag, [x.name for x in chosen], options, publish)
+                played = Played(played.messages + one.messages, max(played.worst_late_ns, one.worst_late_ns))
                 if not options.loop:
                     break
             from rclpy.duration import Duration
