@@ -46,6 +46,8 @@ class Spec:
             return "one of " + ", ".join(repr(c) for c in self.choices)
         if self.kind is bool:
             return "true or false"
+        if self.kind is str:
+            return "a string"
         lo = "-inf" if self.lo is None else f"{self.lo:g}"
         hi = "inf" if self.hi is None else f"{self.hi:g}"
         kind = {"int": "an integer", "float": "a float"}.get(self.kind.__name__, f"a {self.kind.__name__}")

@@ -134,5 +134,5 @@
       on_deadline_miss: wait      # a step whose inputs are in after its deadline: wait (exact lockstep) or hold (integrate with the last commands, never stall)
       realtime_priority: 0        # paced runs only: SCHED_FIFO priority (1..99) of the launcher and every node process; 0 = ordinary scheduling
     run:
-      scenario: reversal_disturbance  # which scenario the nodes play (ckdrive scenarios lists them)
-      scenario_file: ""           # optional JSON scenario file overriding the built-in one ("" = none)
+      scenario: reversal_disturbance  # which built-in scenario the nodes play (ckdrive scenarios lists them); unused when scenario_file is set
+      scenario_file: ""           # optional JSON scenario file, played instead of the built-in one ("" = none)
