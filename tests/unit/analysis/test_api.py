@@ -86,3 +86,17 @@ def test_design_and_scenarios():
     assert design["schema_version"] == 1 and design["stability"]["stable"]
     assert design["crossover_Hz"] < nominal["crossover_Hz"]  # a lower position gain crosses over lower
     assert list(ckdrive.scenarios()) == list(SCENARIO_NAMES)
+
+
+@pytest.mark.parametrize(("drive", "preload_traces"), [("dual", True), ("single", False), ("single_pid", False)])
+def test_the_forces_figure_shows_a_slave_and_a_preload_only_for_the_dual_drive(tmp_path: Path, drive: str,
+                                                                              preload_traces: bool):
+    from ck_analysis.analyze import analyze_bag, figures
+
+    bag = tmp_path / f"{drive}.mcap"
+    ckdrive.run("step", drive=drive, bag=bag)
+    drawn = dict(figures(read_bag(bag), analyze_bag(bag)))
+    labels = [line.get_label() for line in drawn["forces"].axes[0].get_lines()]
+    assert labels[0] == "master mesh force" and labels[-2:] == ["cutting force", "DOB estimate"]
+    slave = ["slave mesh force", "measured preload (magnitude)", "commanded preload (magnitude)"]
+    assert (labels[1:-2] == slave) if preload_traces else (labels[1:-2] == [])

@@ -7,7 +7,9 @@ from pathlib import Path
 import pytest
 
 import ckdrive
+from ck_analysis.bag import read_bag
 from ck_analysis.compare import compare_results, format_comparison, metric_rows
+from ck_analysis.signals import plotted_signals
 from ck_contract.errors import ParameterError
 
 
@@ -49,6 +51,11 @@ def test_two_runs_compared_with_overlaid_figures(tmp_path: Path):
     names = sorted(Path(p).name for p in comparison["figures"])
     assert names == ["compare_error.png", "compare_forces.png", "compare_preload.png"]
     assert all(Path(p).read_bytes().startswith(b"\x89PNG") for p in comparison["figures"])
+    # the figures draw a slave and a preload of the dual drive only (the baseline records zeros for them)
+    drawn = [plotted_signals(read_bag(b)) for b in bags]
+    assert drawn[0].slave_mesh_force_N is not None and drawn[0].preload_command_N is not None
+    assert drawn[1].slave_mesh_force_N is None and drawn[1].preload_command_N is None
+    assert drawn[1].master_mesh_force_N is not None
 
 
 def test_one_bag_is_refused():

@@ -27,6 +27,7 @@ from ck_analysis.signals import (
     RunSignals,
     extract_signals,
     followed_reference_m,
+    plotted_signals,
     run_info,
     run_params,
     scenario_analysis,
@@ -608,24 +609,20 @@ def format_summary(result: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any], plots_dir: str | Path) -> list[Path]:
-    """Write PNG figures of the run into ``plots_dir``; returns their paths.
-
-    ``<bag>_position.png``: reference and tool position; ``<bag>_error.png``: positioning and
-    servo error with the ±15 µm band (disturbance window shaded); ``<bag>_forces.png``: mesh
-    forces, measured and commanded preload, cutting force and DOB estimate (kN).
-    """
+def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
+    """The run's figures (matplotlib ``Figure``), each with its name: ``position`` (reference and
+    tool position), ``error`` (positioning and servo error with the ±15 µm band, the disturbance
+    window shaded) and ``forces`` (mesh forces, measured and commanded preload of a dual drive,
+    cutting force and DOB estimate, kN). ``result`` is the bag's analysis (its metrics label the
+    error trace)."""
     from matplotlib.figure import Figure  # heavy; only plotting needs it
 
-    bag = read_bag(path_or_bagdata) if isinstance(path_or_bagdata, (str, Path)) else path_or_bagdata
-    s = extract_signals(bag, float(run_params(bag)["control.period_s"]))
+    s = plotted_signals(bag)
     if s.steps == 0:
         raise CkDriveError("the recording holds no complete control step to plot")
-    stem = Path(str(result.get("bag") or "run")).stem
     title = f"{result.get('scenario', '')} ({result.get('drive', '')} drive)"
-    out_dir = Path(plots_dir)
     tool_m = m.tool_position_m(s.carriage_m, s.elastic_m)
-    figures: list[tuple[str, Figure]] = []
+    drawn: list[tuple[str, Figure]] = []
 
     def figure() -> tuple[Figure, Any]:
         fig = Figure(figsize=(9, 4), layout="constrained")
@@ -636,7 +633,7 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     ax.plot(s.time_s, tool_m * 1e3, "--", label="tool position")
     ax.set(xlabel="time (s)", ylabel="position (mm)", title=f"Position, {title}")
     ax.legend()
-    figures.append(("position", fig))
+    drawn.append(("position", fig))
 
     fig, ax = figure()
     tracking = result.get("tracking", {})
@@ -653,31 +650,39 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
                    color="r", alpha=0.1, label="disturbance")
     ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Positioning error, ±{band_um:g} µm band, {title}")
     ax.legend()
-    figures.append(("error", fig))
+    drawn.append(("error", fig))
 
     fig, ax = figure()
     forces = (
         ("master mesh force", s.master_mesh_force_N),
         ("slave mesh force", s.slave_mesh_force_N),
-        ("measured preload", None if s.slave_mesh_force_N is None else m.measured_preload_N(s.slave_mesh_force_N)),
-        ("commanded preload", s.preload_command_N),
+        ("measured preload (magnitude)",
+         None if s.slave_mesh_force_N is None else m.measured_preload_N(s.slave_mesh_force_N)),
+        ("commanded preload (magnitude)", s.preload_command_N),
         ("cutting force", s.cutting_force_N),
         ("DOB estimate", s.dob_estimate_N),
     )
     for label, force in forces:
         if force is not None:
             ax.plot(s.time_s, force * m.KN_PER_N, label=label)
-    ax.set(xlabel="time (s)", ylabel="force (kN): on the carriage along +x; preload as magnitude",
-           title=f"Forces, {title}")
+    ax.set(xlabel="time (s)", ylabel="force on the carriage, +x (kN)", title=f"Forces, {title}")
     ax.legend()
-    figures.append(("forces", fig))
+    drawn.append(("forces", fig))
+    return drawn
 
+
+def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any], plots_dir: str | Path) -> list[Path]:
+    """Write the run's :func:`figures` into ``plots_dir`` as ``<bag>_<name>.png``; returns their paths."""
+    bag = read_bag(path_or_bagdata) if isinstance(path_or_bagdata, (str, Path)) else path_or_bagdata
+    drawn = figures(bag, result)
+    stem = Path(str(result.get("bag") or "run")).stem
+    out_dir = Path(plots_dir)
     paths = []
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
-        for name, figure in figures:
+        for name, fig in drawn:
             path = out_dir / f"{stem}_{name}.png"
-            figure.savefig(path, dpi=120)
+            fig.savefig(path, dpi=120)
             paths.append(path)
     except OSError as exc:
         raise CkDriveError(f"cannot write plots into {str(out_dir)!r}: {exc}") from None

@@ -18,9 +18,9 @@ from typing import Any
 
 from ck_analysis import metrics as m
 from ck_analysis.analyze import analyze_data
-from ck_analysis.bag import BagData, read_bag
+from ck_analysis.bag import read_bag
 from ck_analysis.schema import versioned
-from ck_analysis.signals import RunSignals, extract_signals, run_params
+from ck_analysis.signals import RunSignals, plotted_signals
 from ck_contract.errors import BagError, ParameterError
 from ck_contract.text_table import text_table
 
@@ -82,10 +82,6 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _signals(bag: BagData) -> RunSignals:
-    return extract_signals(bag, float(run_params(bag)["control.period_s"]))
-
-
 def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> list[Path]:
     """``compare_error.png`` (positioning error, µm), ``compare_forces.png`` (master and slave mesh
     force, kN) and ``compare_preload.png`` (measured and commanded preload, kN), every run overlaid."""
@@ -136,7 +132,7 @@ def compare_bags(paths: Sequence[str | Path], plots_dir: str | Path | None = Non
     bags = [read_bag(p) for p in paths]
     comparison = compare_results([analyze_data(bag, str(p)) for bag, p in zip(bags, paths, strict=True)], labels)
     if plots_dir is not None:
-        signals = {label: _signals(bag) for label, bag in zip(labels, bags, strict=True)}
+        signals = {label: plotted_signals(bag) for label, bag in zip(labels, bags, strict=True)}
         empty = [label for label, s in signals.items() if s.steps == 0]
         if empty:
             raise BagError(f"bag {empty[0]!r} holds no complete control step to plot")

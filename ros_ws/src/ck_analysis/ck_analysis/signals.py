@@ -10,7 +10,7 @@ complete on every topic. Parameters and the scenario come from the bag's metadat
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -196,6 +196,16 @@ def _record(bag: BagData, record: str, key: str) -> str:
         return str(bag.metadata[record][key])
     except (KeyError, TypeError):
         raise BagError(f"bag has no metadata record {record!r} with key {key!r}") from None
+
+
+def plotted_signals(bag: BagData) -> RunSignals:
+    """The signals of ``bag`` as figures draw them: those of a single-motor drive without its slave
+    mesh force and preload command (``None``: it has no slave, and records zeros for them)."""
+    params = run_params(bag)
+    signals = extract_signals(bag, float(params["control.period_s"]))
+    if params["control.drive"] == "dual":
+        return signals
+    return replace(signals, slave_mesh_force_N=None, preload_command_N=None)
 
 
 def run_params(bag: BagData, notes: list[str] | None = None, strict: bool = False) -> Params:
