@@ -153,9 +153,10 @@ def test_summary_shows_errors_and_preload_range():
     assert "preload  8.00 .. 8.00 kN measured, 8.00 .. 8.00 kN commanded" in text
 
 
-def test_plots_are_written_as_png(tmp_path):
+@pytest.mark.parametrize("name", ["synthetic.mcap", "synthetic.mcap.part"])  # .part: what a killed run leaves
+def test_plots_are_written_as_png(tmp_path, name):
     bag = fake_bag()
-    paths = write_plots(bag, analyze_data(bag, "synthetic.mcap"), tmp_path / "plots")
+    paths = write_plots(bag, analyze_data(bag, name), tmp_path / "plots")
     assert [p.name for p in paths] == ["synthetic_position.png", "synthetic_error.png", "synthetic_forces.png"]
     assert all(p.read_bytes().startswith(b"\x89PNG") for p in paths)
 

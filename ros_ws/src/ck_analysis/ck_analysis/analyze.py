@@ -675,7 +675,7 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     """Write the run's :func:`figures` into ``plots_dir`` as ``<bag>_<name>.png``; returns their paths."""
     bag = read_bag(path_or_bagdata) if isinstance(path_or_bagdata, (str, Path)) else path_or_bagdata
     drawn = figures(bag, result)
-    stem = Path(str(result.get("bag") or "run")).stem
+    stem = Path(Path(str(result.get("bag") or "run")).name.removesuffix(".part")).stem  # x.mcap.part: x
     out_dir = Path(plots_dir)
     paths = []
     try:
