@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from ck_analysis.design.loops import LOOP_BREAKS
 from ck_analysis.design.report import format_design, run_design
 from ck_contract.params import load
 
@@ -42,7 +43,7 @@ def test_json_file_is_strict_and_plots_exist(design) -> None:
     on_disk = json.loads((folder / "design.json").read_text(encoding="utf-8"), parse_constant=reject)
     assert on_disk["phase_margin_deg"] == pytest.approx(r["phase_margin_deg"])
     names = sorted(p.name for p in (folder / "plots").iterdir())
-    assert names == ["bode_baseline.png", "bode_force.png", "bode_position.png", "disturbance.png"]
+    assert names == sorted([*(f"bode_{name}.png" for name in LOOP_BREAKS), "disturbance.png"])  # every break
 
 
 def test_summary_names_the_key_numbers(design) -> None:

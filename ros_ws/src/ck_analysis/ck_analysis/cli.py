@@ -160,7 +160,7 @@ def _parser() -> argparse.ArgumentParser:
 
     de = command("design", "gear strength, stiffness, modes, loop margins, tuners")
     _json_arg(de, "every design quantity")
-    de.add_argument("--plots", metavar="DIR", help="write Bode (position, force, baseline loops), "
+    de.add_argument("--plots", metavar="DIR", help="write Bode figures of every loop break (bode_BREAK.png), "
                                                   "disturbance-rejection and identification figures (PNG) here")
     _add_param_args(de)
 

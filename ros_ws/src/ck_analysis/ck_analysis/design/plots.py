@@ -1,4 +1,4 @@
-"""Bode plots of the design check (PNG, matplotlib Agg backend): loops, disturbance, identification."""
+"""Bode plots of the design check (PNG, matplotlib Agg backend): every loop break, disturbance, identification."""
 
 from __future__ import annotations
 
@@ -18,10 +18,16 @@ from ck_analysis.design.margins import Margins, grid_Hz, response
 
 Params = Mapping[str, float | int | str | bool]
 LOOP_TITLES = {
+    "torque": "Master torque command into the drive (every loop closed)",
     "position": "Master position loop (speed PI, slave force loop, DOB closed)",
+    "scale": "Linear scale into every law that reads it (master, DOB)",
+    "speed": "Master speed PI loop (position loop open)",
     "force": "Slave force loop (master loops and DOB closed)",
+    "dob": "DOB estimate into the master law",
+    "sync": "Slave speed coupling (slave motor speed into the slave law)",
     "baseline": "Baseline single-motor PID loop",
 }
+"""Title of the Bode plot of each loop break (:data:`ck_analysis.design.loops.LOOP_BREAKS`)."""
 
 
 def _bode_axes(title: str) -> tuple[plt.Figure, tuple[plt.Axes, plt.Axes]]:
@@ -41,9 +47,13 @@ def loop_bode(p: Params, loop: str, margins: Margins, path: Path) -> None:
     f = grid_Hz(sys)
     values = response(sys, f)
     fig, (mag, ph) = _bode_axes(LOOP_TITLES[loop])
+    phase_deg = np.degrees(np.unwrap(np.angle(values)))
+    if np.isfinite(margins.crossover_Hz):  # whole turns off, so the phase at crossover reads against -180°
+        phase_deg -= 360.0 * np.ceil(np.interp(margins.crossover_Hz, f, phase_deg) / 360.0)
     mag.semilogx(f, 20 * np.log10(np.abs(values)))
-    ph.semilogx(f, np.degrees(np.unwrap(np.angle(values))))
+    ph.semilogx(f, phase_deg)
     mag.axhline(0.0, color="k", lw=0.8)
+    ph.axhline(-180.0, color="k", lw=0.8)
     for ax in (mag, ph):
         ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
                    label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
