@@ -328,3 +328,14 @@ def test_a_step_that_breaks_the_period_is_read_as_written(tmp_path, break_at):
     np.testing.assert_array_equal(velocity[break_at], errors[break_at])
     assert np.isnan(np.delete(velocity, break_at, axis=0)).all()
     np.testing.assert_array_equal(bag.topics[ERRORS].stamp_ns, np.arange(steps))
+
+
+@pytest.mark.parametrize("spec", t.TOPICS, ids=lambda spec: spec.name)
+def test_every_contract_topic_is_read_a_block_at_once(spec):
+    """The reader's fast path (a whole chunk's payloads as one numpy block) takes every topic the
+    graph publishes; the message-by-message decoder is only for payloads it does not write back."""
+    from ck_analysis.bag import _layout
+    from ck_contract.records import ZERO_CONTENTS
+
+    payload = cdr.payload(123_000_000, ZERO_CONTENTS[spec.name])
+    assert _layout(spec.msg_type, payload, cdr.decoder(spec.msg_type)(payload)) is not None

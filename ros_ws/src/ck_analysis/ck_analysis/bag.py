@@ -221,6 +221,14 @@ class _Layout:
         return _Block(self.first, stamp_ns, {run.name: rows[run.name].copy() for run in self.runs})
 
 
+_FRAMED_FLOAT64S: dict[str, tuple[Callable[[str], Any], tuple[str, ...]]] = {
+    t.WRENCH_STAMPED: (cdr.WrenchStampedEncoder, ("force_N", "torque_Nm")),
+    t.TEMPERATURE: (cdr.TemperatureEncoder, ("temperature_C", "variance_K2")),
+}
+"""Header-plus-float64s message types: the encoder made from a frame id, and the decoded fields
+it encodes after the stamp, in order."""
+
+
 def _layout(msg_type: str, payload: bytes, first: Any) -> _Layout | None:
     """The layout of the payloads like ``payload`` (decoded: ``first``), or None when the encoder
     of ``msg_type`` does not write ``payload`` back byte for byte from ``first`` (padding that is
@@ -232,14 +240,11 @@ def _layout(msg_type: str, payload: bytes, first: Any) -> _Layout | None:
             lengths = (len(first.position), len(first.velocity), len(first.effort))
             runs: tuple[cdr.Float64Run, ...] = encoder.float64_runs(lengths)
             encoded = encoder.encode(first.stamp_ns, first.position, first.velocity, first.effort)
-        elif msg_type == t.WRENCH_STAMPED:
-            wrench_encoder = cdr.WrenchStampedEncoder(first.frame_id)
-            runs = wrench_encoder.float64_runs()
-            encoded = wrench_encoder.encode(first.stamp_ns, first.force_N, first.torque_Nm)
-        elif msg_type == t.TEMPERATURE:
-            temperature_encoder = cdr.TemperatureEncoder(first.frame_id)
-            runs = temperature_encoder.float64_runs()
-            encoded = temperature_encoder.encode(first.stamp_ns, first.temperature_C, first.variance_K2)
+        elif msg_type in _FRAMED_FLOAT64S:
+            make_encoder, fields = _FRAMED_FLOAT64S[msg_type]
+            framed = make_encoder(first.frame_id)
+            runs = framed.float64_runs()
+            encoded = framed.encode(first.stamp_ns, *(getattr(first, field) for field in fields))
         else:
             runs, encoded = (), cdr.encode_clock(first)
     except (ValueError, struct.error, OverflowError):
