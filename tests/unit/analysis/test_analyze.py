@@ -15,7 +15,18 @@ from ck_contract.scenarios import iso230_2_cycle
 from ck_drive.run_spec import resolve_measurements
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
 
-from .synthetic import CUT_N, LOST_MOTION_FRACTION, PERIOD_S, UM, fake_bag, params, run_arrays, write_mcap
+from .synthetic import (
+    CUT_END_S,
+    CUT_N,
+    CUT_START_S,
+    LOST_MOTION_FRACTION,
+    PERIOD_S,
+    UM,
+    fake_bag,
+    params,
+    run_arrays,
+    write_mcap,
+)
 
 
 def expected_rms_um() -> float:
@@ -59,6 +70,32 @@ def test_synthetic_run_gives_the_known_metrics():
     json.dumps(result, allow_nan=False)
 
 
+def test_recovery_is_read_on_the_servo_error_while_the_cut_is_on():
+    # The tool deflects 3 µm more under the cut (a static deflection the scale does not see), and the cut
+    # comes off over its last 0.1 s, the servo error jumping 5 µm meanwhile: neither stops the recovery
+    # (the servo error is back in ±1 µm 0.05 s after the cut starts, and stays there while the cut is on).
+    a = run_arrays()
+    t = a["time_s"]
+    on = (t >= CUT_START_S) & (t < CUT_END_S)
+    ramp = on & (t > CUT_END_S - 0.1)
+    a["cutting_force_N"] = np.where(ramp, CUT_N * (CUT_END_S - t) / 0.1, a["cutting_force_N"])
+    a["carriage_m"] = a["carriage_m"] + np.where(on, 3 * UM, 0.0) + np.where(ramp, 5 * UM, 0.0)
+    a["scale_m"] = a["scale_m"] + np.where(ramp, 5 * UM, 0.0)
+    result = analyze_data(fake_bag(a), "deflected.mcap")
+    assert result["disturbance"]["recovery_time_s"] == pytest.approx(0.05)
+    assert result["disturbance"]["max_error_um"] == pytest.approx(2 + 6 + 3)  # the tool's error keeps it all
+
+
+def test_a_servo_error_that_never_returns_leaves_recovery_out_saying_why():
+    a = run_arrays()
+    t = a["time_s"]
+    a["scale_m"] = a["scale_m"] + np.where((t >= CUT_START_S) & (t < CUT_END_S), 4 * UM, 0.0)
+    result = analyze_data(fake_bag(a), "hunting.mcap")
+    assert "recovery_time_s" not in result["disturbance"]
+    assert ("disturbance: the servo error does not return into ±1 µm of its mean before the cut while the cut "
+            "is on, left out: recovery_time_s") in result["notes"]
+
+
 def test_a_run_cut_short_is_analysed_up_to_its_last_step_and_says_so():
     a = {k: v[:2200] for k, v in run_arrays().items()}
     bag = fake_bag(a, complete=False)
@@ -100,6 +137,40 @@ def test_step_section_adds_settling_overshoot_and_steady_state():
     assert tracking["settling_time_ms"] == pytest.approx(20.0)
     assert tracking["overshoot_pct"] == 0.0
     assert tracking["steady_state_error_um"] == pytest.approx(2.0)
+
+
+def test_step_times_count_from_the_end_of_the_commanded_move():
+    # The command ramps 0 -> 100 µm over 0.1 .. 0.2 s; the tool follows 5 ms behind it, then closes the last
+    # 0.5 µm with a 10 ms time constant: the ±2 % band (2 µm) is entered by 0.2 s, the 10 µm window too.
+    a = run_arrays()
+    t = a["time_s"]
+    reference = 100 * UM * np.clip((t - 0.1) / 0.1, 0.0, 1.0)
+    lagged = 100 * UM * np.clip((t - 0.105) / 0.1, 0.0, 1.0)
+    tool = np.where(t < 0.2, lagged, 100 * UM - 0.5 * UM * np.exp(-np.clip(t - 0.2, 0.0, None) / 0.01))
+    analysis = {"groups": ["tracking"], "step": {"time_s": 0.1, "amplitude_m": 100 * UM}}
+    tracking = analyze_data(fake_bag(with_tool(a, reference, tool), analysis=analysis), "ramp.mcap")["tracking"]
+    assert tracking["settling_time_ms"] == pytest.approx(0.0)  # inside the band when the command arrives
+    assert tracking["in_position_time_ms"] == pytest.approx(0.0)
+    # 20 µm behind when the command arrives, closing with a 20 ms time constant: 2 µm at 20 ms · ln 10 = 46 ms,
+    # 10 µm at 20 ms · ln 2 = 13.9 ms; each time is the first sample in the band, from 0.2 s
+    slow = np.where(t < 0.2, 0.8 * reference, 100 * UM - 20 * UM * np.exp(-np.clip(t - 0.2, 0.0, None) / 0.02))
+    tracking = analyze_data(fake_bag(with_tool(a, reference, slow), analysis=analysis), "ramp.mcap")["tracking"]
+    assert tracking["settling_time_ms"] == pytest.approx(47.0)
+    assert tracking["in_position_time_ms"] == pytest.approx(14.0)
+
+
+def test_a_step_still_moving_at_its_end_has_no_settling_time_or_overshoot():
+    # the tool creeps on at 50 µm/s past the 100 µm target: its last 10 % move more than the 2 % band
+    a = run_arrays()
+    t = a["time_s"]
+    reference = np.where(t >= 0.1, 100 * UM, 0.0)
+    tool = np.where(t >= 0.1, 100 * UM + 50 * UM * (t - 0.1), 0.0)
+    analysis = {"groups": ["tracking"], "step": {"time_s": 0.1, "amplitude_m": 100 * UM}}
+    result = analyze_data(fake_bag(with_tool(a, reference, tool), analysis=analysis), "creep.mcap")
+    assert "overshoot_pct" not in result["tracking"] and "settling_time_ms" not in result["tracking"]
+    assert "steady_state_error_um" in result["tracking"]
+    assert any("the tool has no final value" in n and "left out: overshoot_pct, settling_time_ms" in n
+               for n in result["notes"])
 
 
 def test_sine_section_adds_the_thd_of_the_error():

@@ -49,7 +49,7 @@ def test_step_holds_within_half_a_micrometre_after_in_position(step: dict) -> No
 
 def test_step_settles_into_the_two_percent_band(step: dict) -> None:
     assert "settling_time_ms" in step["tracking"]
-    assert 0.0 < step["tracking"]["settling_time_ms"] < 500.0
+    assert 0.0 <= step["tracking"]["settling_time_ms"] < 500.0
 
 
 @pytest.mark.parametrize("fixture", ["iso", "accuracy"])

@@ -62,10 +62,13 @@ HOLD_MIN_SAMPLES = 10
 REVERSAL_WINDOW_S = 0.1
 """Window after (error) and either side of (lost motion) each reversal, s."""
 SETTLING_BAND_FRACTION = 0.02
-# In-position window of a CNC axis ("exact stop fine", SINUMERIK MD36010 default 0.01 mm): the
-# step has settled when the tool stays within this distance of the commanded target.
-IN_POSITION_WINDOW_M = 10e-6
 """Settling band: ±2 % of the measured step amplitude."""
+IN_POSITION_WINDOW_M = 10e-6
+"""In-position window of a CNC axis ("exact stop fine", SINUMERIK MD36010 default 0.01 mm): the
+step has settled when the tool stays within this distance of the commanded target."""
+COMMAND_AT_TARGET_M = 1e-12
+"""The commanded position is at its target once it stays this close to it (m): the end of the
+interpolated move, from which settling and in-position times count."""
 STEADY_STATE_TAIL_FRACTION = 0.1
 """Steady state: the last 10 % of the step window."""
 RECOVERY_BAND_FLOOR_M = 1e-6
@@ -177,18 +180,36 @@ def _step_metrics(run: _Run, step: Spec, sine: Spec | None) -> dict[str, float]:
         end_s = min(end_s, _number(sine, "sine", "start_s"))
     mask = run.window(at_s, end_s, "the step window")
     first = int(np.argmax(mask))
-    y = run.tool_m[mask]
+    t, y, reference = run.t[mask], run.tool_m[mask], run.s.reference_m[mask]
     initial = float(run.tool_m[first - 1] if first > 0 else run.tool_m[0])
     final = float(np.mean(m.tail(y, STEADY_STATE_TAIL_FRACTION)))
     band = SETTLING_BAND_FRACTION * abs(final - initial)
-    return {
-        "steady_state_error_um": m.steady_state_error_um(run.error_m[mask], STEADY_STATE_TAIL_FRACTION),
-        "overshoot_pct": m.overshoot_pct(y, initial, final),
-        "settling_time_ms": m.time_to_band_s(run.t[mask], y, final, band, at_s) * m.MS_PER_S,
-        "in_position_time_ms": m.time_to_band_s(
-            run.t[mask], y, float(run.s.reference_m[mask][-1]), IN_POSITION_WINDOW_M, at_s
-        ) * m.MS_PER_S,
-    }
+    out = {"steady_state_error_um": m.steady_state_error_um(run.error_m[mask], STEADY_STATE_TAIL_FRACTION)}
+    target = float(reference[-1])
+    moving = np.flatnonzero(np.abs(reference - target) > COMMAND_AT_TARGET_M)
+    arrive = int(moving[-1]) + 1 if moving.size else 0  # the first sample of the command at its target
+    if arrive >= t.size:
+        run.notes.append("tracking: the commanded move does not end within the step window, left out: "
+                         "overshoot_pct, settling_time_ms, in_position_time_ms")
+        return out
+    tail = m.tail(y, STEADY_STATE_TAIL_FRACTION)
+    span_m = float(np.max(tail) - np.min(tail))
+    if not span_m <= band:  # nan too: no step
+        run.notes.append(
+            f"tracking: the tool has no final value: over the last {100 * STEADY_STATE_TAIL_FRACTION:g} % of the "
+            f"step window it moves {span_m * m.UM_PER_M:.3g} µm, more than the ±{100 * SETTLING_BAND_FRACTION:g} % "
+            f"settling band ({band * m.UM_PER_M:.3g} µm), left out: overshoot_pct, settling_time_ms"
+        )
+    else:
+        out["overshoot_pct"] = m.overshoot_pct(y, initial, final)
+        out["settling_time_ms"] = m.time_to_band_s(t[arrive:], y[arrive:], final, band, float(t[arrive])) * m.MS_PER_S
+    in_position_s = m.time_to_band_s(t[arrive:], y[arrive:], target, IN_POSITION_WINDOW_M, float(t[arrive]))
+    if math.isfinite(in_position_s):
+        out["in_position_time_ms"] = in_position_s * m.MS_PER_S
+    else:
+        run.notes.append(f"tracking: the tool is more than {IN_POSITION_WINDOW_M * m.UM_PER_M:g} µm from the "
+                         "commanded target at the end of the step window, left out: in_position_time_ms")
+    return out
 
 
 def _sine_metrics(run: _Run, sine: Spec) -> dict[str, float]:
@@ -231,16 +252,30 @@ def _disturbance(run: _Run) -> dict[str, float]:
     before = m.window_mask(run.t, start - (end - start), start)
     e, e_before = run.error_m[during], run.error_m[before]
     centre = float(np.mean(e_before)) if e_before.size else math.nan
-    band = max(3.0 * m.std_um(e_before) / m.UM_PER_M, RECOVERY_BAND_FLOOR_M) if e_before.size else math.nan
     after = m.window_mask(run.t, end, end + (end - start))
+    # The loop's recovery is read on the servo error: under a steady cut the tool error keeps the
+    # structure's static deflection F/K_static, which the scale does not see and no loop on it removes.
+    servo, servo_before = run.servo_error_m, run.servo_error_m[before]
+    servo_centre = float(np.mean(servo_before)) if servo_before.size else math.nan
+    band = max(3.0 * m.std_um(servo_before) / m.UM_PER_M, RECOVERY_BAND_FLOOR_M) if servo_before.size else math.nan
+    force = run.required(run.s.cutting_force_N, "cutting-force")
+    # ... and while the cut is on: up to its last sample at its median magnitude or more (the cut
+    # coming off is a disturbance of its own, which recovery_after_removal_s reads)
+    cut = np.abs(force[during])
+    held = np.flatnonzero(during)[:int(np.flatnonzero(cut >= np.median(cut))[-1]) + 1] if cut.size else []
     out = {
         "max_error_um": m.max_abs_error_um(e),
         "std_error_um": m.std_um(e),
         "std_error_before_um": m.std_um(e_before),
-        "recovery_time_s": m.time_to_band_s(run.t[during], e, centre, band, start),
-        "recovery_after_removal_s": m.time_to_band_s(run.t[after], run.error_m[after], centre, band, end),
+        "recovery_time_s": m.time_to_band_s(run.t[held], servo[held], servo_centre, band, start),
+        "recovery_after_removal_s": m.time_to_band_s(run.t[after], servo[after], servo_centre, band, end),
     }
-    force = run.required(run.s.cutting_force_N, "cutting-force")
+    for name, until in (("recovery_time_s", "while the cut is on"),
+                        ("recovery_after_removal_s", "in the after window")):
+        if math.isfinite(band) and not math.isfinite(out[name]):
+            del out[name]
+            run.notes.append(f"disturbance: the servo error does not return into ±{band * m.UM_PER_M:.3g} µm of its "
+                             f"mean before the cut {until}, left out: {name}")
     k_static = static_stiffness_N_per_m(run.params)
     out["rejection_ratio"] = m.rejection_ratio(force[during], e - centre, k_static)
     dob = run.required(run.s.dob_estimate_N, "DOB-estimate")
