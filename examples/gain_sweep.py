@@ -1,8 +1,9 @@
 """Sweep the master's position-loop gain on the step scenario and plot what it does.
 
-Each run is the built-in ``step`` scenario (0.1 mm at 0.1 s, 0.5 s simulated) on the dual drive,
-``direct`` executor, with ``master.position_gain_per_s`` set by an override; no bag is kept.
-Writes ``gain_sweep.png`` (overshoot and in-position time against the gain) and
+Each run is the built-in ``step`` scenario (0.1 mm at 0.1 s through the interpolator, 0.6 s
+simulated) on the dual drive, ``direct`` executor, with ``master.position_gain_per_s`` set by an
+override; no bag is kept.
+Writes ``gain_sweep.png`` (overshoot and peak following error against the gain) and
 ``gain_sweep.csv`` (one row per gain) into the output folder.
 
     .venv/bin/python examples/gain_sweep.py --out out/examples
@@ -18,9 +19,9 @@ from matplotlib.figure import Figure
 
 import ckdrive
 
-GAINS_PER_S = (40.0, 70.3, 100.0, 130.0)
-"""Position-loop gains Kp (1/s); 70.3 is the CK61250 default."""
-METRICS = ("tracking.overshoot_pct", "tracking.in_position_time_ms", "tracking.steady_state_error_um")
+GAINS_PER_S = (40.0, 66.9, 100.0, 130.0)
+"""Position-loop gains Kp (1/s); 66.9 is the CK61250 default (docs/parameters.md)."""
+METRICS = ("tracking.overshoot_pct", "tracking.servo_max_abs_error_um", "tracking.steady_state_error_um")
 
 
 def main() -> None:
@@ -36,8 +37,8 @@ def main() -> None:
             raise SystemExit(f"error: the run with Kp = {gain} 1/s stopped: {result.reason}")
         row = {"position_gain_per_s": gain, **{name: result.analysis.metric(name) for name in METRICS}}
         rows.append(row)
-        print(f"Kp {gain:6.1f} 1/s: overshoot {row['tracking.overshoot_pct']:6.2f} %, in position after "
-              f"{row['tracking.in_position_time_ms']:6.1f} ms, "
+        print(f"Kp {gain:6.1f} 1/s: overshoot {row['tracking.overshoot_pct']:6.2f} %, peak following error "
+              f"{row['tracking.servo_max_abs_error_um']:6.2f} µm, "
               f"steady-state error {row['tracking.steady_state_error_um']:5.2f} µm")
 
     with open(out / "gain_sweep.csv", "w", newline="", encoding="utf-8") as f:
@@ -52,8 +53,8 @@ def main() -> None:
     left.set(xlabel="position-loop gain Kp (1/s)", title="0.1 mm step against the position-loop gain")
     left.set_ylabel("overshoot (%), circles", color="C0")
     right = left.twinx()
-    right.plot(gains, [r["tracking.in_position_time_ms"] for r in rows], "s--", color="C1")
-    right.set_ylabel("in-position time, 10 µm window (ms), squares", color="C1")
+    right.plot(gains, [r["tracking.servo_max_abs_error_um"] for r in rows], "s--", color="C1")
+    right.set_ylabel("peak following error, scale (µm), squares", color="C1")
     fig.savefig(out / "gain_sweep.png", dpi=100)
     print(f"wrote {out / 'gain_sweep.png'} and {out / 'gain_sweep.csv'}")
 

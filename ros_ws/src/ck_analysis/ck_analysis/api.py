@@ -116,9 +116,10 @@ def run(
     """Run ``scenario`` (a built-in name; ``None``: the default scenario, or the JSON
     ``scenario_file``, which names its scenario itself) and analyse its bag.
 
-    ``drive``: ``dual`` or ``single`` (the baseline); ``executor``: ``direct``, ``composed`` or
-    ``processes``; ``params_file`` (ROS 2 parameter YAML) and ``overrides`` (name -> value) go
-    over the CK61250 defaults in that order. ``bag``: where to record (a new ``.mcap`` path in an
+    ``drive``: ``dual``, ``single`` (the commissioned one-motor baseline) or ``single_pid`` (the
+    paper's PID); ``executor``: ``direct``, ``composed`` or ``processes``; ``params_file`` (ROS 2
+    parameter YAML) and ``overrides`` (name -> value) go over the CK61250 defaults in that order.
+    ``bag``: where to record (a new ``.mcap`` path in an
     existing folder); ``None`` records to a temporary file that is removed once analysed.
     ``nodes``: role -> a node class of your own (``composed`` only, :mod:`ck_drive.user_nodes`).
     A run that stops early (a protection trip, a failing node) returns with ``complete`` False

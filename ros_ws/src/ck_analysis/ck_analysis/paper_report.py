@@ -162,8 +162,10 @@ def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], r
                        if row.paper_single is not None and row.paper_dual not in (None, 0.0) else None)
         if not all(made(results, path) for path in paths):
             said = NOT_MADE
-        elif ratio is None:
+        elif single is None or dual is None:
             said = "Not computed for one of the drives (the runs' notes say why)."
+        elif ratio is None:
+            said = "Our dual drive's value is 0: there is no ratio."
         elif paper_ratio is None:
             said = f"The paper gives no pair of numbers; our baseline is {fmt(ratio)} times the dual drive."
         else:
@@ -233,10 +235,13 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "0.1 mm step through the jerk-limited interpolator, on the tool position (the ideal step, "
                 "step_ideal, overshoots about 11 %)."),
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
-                "Into ±2 % of the step (2 µm) for good, counted from the start of the 86 ms interpolated move "
-                "(a CNC does not command an ideal step); the paper states no band."),
+                "Into ±2 % of the step (2 µm) for good, counted from the end of the 86 ms interpolated move (a CNC "
+                "does not command an ideal step), as a drive's positioning-completion time is: 0 means the tool "
+                "is inside the band when the command arrives. The paper states no band; step_ideal's "
+                "settling_time_ms is the ideal step's."),
             Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
-                "Until the tool stays within the 10 µm CNC in-position window of the target (docs/metrics.md)."),
+                "From the end of the commanded move until the tool stays within the 10 µm CNC in-position window "
+                "of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),
                 "Harmonics 2-10 of the reference frequency only; mesh-frequency ripple, the paper's stated cause, "
                 "is not a harmonic of the reference and is counted in THD+N (next row)."),
@@ -255,8 +260,9 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 "Over the 2 s before the force: what the drive makes, plus the scale's reading noise "
                 "(`scale.noise_m`)."),
             Row("recovery time", "s", 0.15, r("reversal_disturbance_dual", "disturbance", "recovery_time_s"),
-                "Until e stays within the before-band ± max(3σ, 1 µm); while the force lasts the tool-side "
-                "deflection the scale does not see shifts e by F_cut / k_structure; the paper defines no band."),
+                "Until the servo error stays within its before-band ± max(3σ, 1 µm) while the cut is on; read on "
+                "the scale because the tool error keeps the static deflection F_cut / K_static the scale does not "
+                "see; the paper defines no band."),
             Row("disturbance rejection ratio", "", 1.2, r("reversal_disturbance_dual", "disturbance",
                 "rejection_ratio"), "Project definition (the paper gives none): static deflection of the bare "
                 "mechanics over the error deviation; not comparable one to one."),
@@ -318,12 +324,12 @@ TABLE7 = (
     Comparison("contouring error during the cut, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
                "cut_max_um", "max |e| while feeding under the 50 kN cut."),
     Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
-               "Into ±2 % (2 µm) of the 0.1 mm step (through the jerk-limited interpolator; its 86 ms of "
-               "motion count), measured the same way on both drives; left undefined where a standstill "
-               "limit cycle is wider than the band."),
+               "Into ±2 % (2 µm) of the 0.1 mm step, from the end of the jerk-limited interpolator's 86 ms move, "
+               "measured the same way on both drives; left out where the tool has not come to rest (it moves "
+               "more than the band over the window's last 10 %)."),
     Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
-               "Until the tool stays within the 10 µm in-position window of the target; the paper's settling "
-               "band is not stated, so its numbers stand beside both of ours."),
+               "From the end of the commanded move until the tool stays within the 10 µm in-position window of "
+               "the target; the paper's settling band is not stated, so its numbers stand beside both of ours."),
     Comparison("overshoot, step", "%", None, None, "step", "tracking", "overshoot_pct",
                "The paper reports overshoot and limit cycles for the baseline without numbers."),
     Comparison("max error during the cut", "µm", None, None, "reversal_disturbance", "disturbance", "max_error_um",
