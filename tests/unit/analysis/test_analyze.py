@@ -284,3 +284,12 @@ def test_a_bag_of_an_earlier_version_is_analysed_with_a_note_and_not_rerun():
     with pytest.raises(BagError, match=r"lack scale\.accuracy_grade_m, slave\.preload_strategy and hold "
                                        r"scale\.scale_ruler_length_m, slave\.preload_mode no longer known"):
         run_params(earlier, strict=True)
+
+
+def test_a_bag_that_stopped_before_its_first_step_is_analysed_as_empty(tmp_path):
+    # what a run whose outside node never came leaves: every topic registered, no message, the reason
+    a = {k: v[:0] for k, v in run_arrays().items()}
+    result = analyze_bag(write_mcap(tmp_path / "never.mcap", a, complete=False))
+    assert result["steps"] == 0 and not result["complete"] and result["stop_reason"] == "synthetic"
+    assert "the recording holds no complete control step" in result["notes"]
+    assert "STOPPED: synthetic" in format_summary(result)

@@ -66,6 +66,8 @@ class RunSignals:
 
 def _column(series: Any, field: str, joint: str, topic: str) -> np.ndarray:
     names = tuple(series.names)
+    if len(series.stamp_ns) == 0:
+        return np.empty(0)  # no message: no joint names to find it by, and no row to read
     if joint not in names:
         raise BagError(f"topic {topic!r} has no joint {joint!r}; joints: {', '.join(names) or 'none'}")
     values = _rows_checked(getattr(series, field), series, topic, field)
@@ -140,6 +142,8 @@ def extract_signals(bag: BagData, period_s: float) -> RunSignals:
         if name not in present:
             return None
         force = _rows_checked(present[name].force, present[name], keys[name] or name, "force")
+        if force.shape[0] == 0:
+            return np.empty(0)
         return force.reshape(force.shape[0], -1)[rows[name], 0]
 
     return RunSignals(
