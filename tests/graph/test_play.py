@@ -39,7 +39,7 @@ def test_a_subscriber_gets_every_message_of_the_chosen_topics_in_order(
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=run_env())
     try:
         first = player.stdout.readline().strip() if player.stdout else ""
-        assert first.startswith("domain: "), (first, player.stderr.read() if player.stderr else "")
+        assert first.startswith("domain "), (first, player.stderr.read() if player.stderr else "")
         monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         context = Context()
         rclpy.init(context=context, domain_id=int(first.split()[1]), signal_handler_options=SignalHandlerOptions.NO)
@@ -149,7 +149,7 @@ def test_the_player_talks_in_the_users_domain_to_a_subscriber_already_listening(
         time.sleep(1.0)  # the last messages in flight
         received = watcher.stop()
     assert done.returncode == 0, done.stderr
-    assert done.stdout.splitlines()[0].startswith(f"domain: {domain_id} "), done.stdout
+    assert done.stdout.splitlines()[0].startswith(f"domain {domain_id} "), done.stdout
     assert received == len(messages_by_topic(bag)[WATCHED_TOPIC])
 
 

@@ -239,7 +239,7 @@ def play(
                     tap.add_topic(topic.name, topic.msg_type)
                 if options.clock_Hz is not None:
                     tap.add_topic(t.CLOCK, CLOCK_TYPE)
-            announce(f"domain: {lease.domain_id} (to listen: {' '.join(f'{k}={v}' for k, v in lease.env().items())})")
+            announce(f"domain {lease.domain_id} (to listen: {' '.join(f'{k}={v}' for k, v in lease.env().items())})")
             announce(f"playing {str(bag.path)!r}: {sum(bag.counts[x.name] for x in chosen)} messages on "
                      f"{len(chosen)} topics at {options.rate:g}x real time{', looping' if options.loop else ''}")
 
