@@ -637,7 +637,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
     lines.append(f"{'group':<12} {'metric':<28} {'value':>12}  unit")
     for group in METRIC_GROUPS:
         for name, value in result.get(group, {}).items():
-            shown = f"{value + 0.0:.0f}" if float(value).is_integer() and abs(value) < 1e12 else f"{value:.4g}"  # counts
+            whole = float(value).is_integer() and abs(value) < 1e12  # a count, or a round value
+            shown = f"{value + 0.0:.0f}" if whole else f"{value:.4g}"
             lines.append(f"{group:<12} {name:<28} {shown:>12}  {_unit(name)}")
     lines.extend(f"change   step {c['step']} ({c['time_s']:g} s): {c['node']} {c['name']} {c['old']!r} -> {c['new']!r}"
                  for c in result.get("parameter_changes", ()))

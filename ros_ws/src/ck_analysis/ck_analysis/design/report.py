@@ -174,7 +174,10 @@ def _fraction_note(result: Mapping[str, Any]) -> str:
     if math.isclose(loops["speed"]["phase_margin_deg"], pm, rel_tol=BINDING_TOLERANCE):
         reached.append(f"the speed loop's {pm:g}° phase margin")
     fraction = result["speed_crossover_fraction"]
-    speed = (f"speed loop PM {loops['speed']['phase_margin_deg']:.1f}°, GM {loops['speed']['gain_margin_dB']:.1f} dB; "
+    sp = loops["speed"]
+    speed = (f"speed loop PM {sp['phase_margin_deg']:.1f}° at its {sp['crossover_Hz']:.1f} Hz crossover, GM "
+             f"{sp['gain_margin_dB']:.1f} dB at {sp['phase_crossover_Hz']:.1f} Hz; the speed crossover fraction is "
+             "the rigid-body design value K_v / J over the first mode, not that crossover; the position loop's "
              f"-180° at {loops['position']['phase_crossover_Hz']:.1f} Hz")
     if reached:
         return (f"a bound of the tuner: the speed crossover ({fraction:.3f} x first mode) is the largest that keeps "
