@@ -293,3 +293,17 @@ def test_a_bag_that_stopped_before_its_first_step_is_analysed_as_empty(tmp_path)
     assert result["steps"] == 0 and not result["complete"] and result["stop_reason"] == "synthetic"
     assert "the recording holds no complete control step" in result["notes"]
     assert "STOPPED: synthetic" in format_summary(result)
+
+
+def test_a_dwell_never_in_position_is_named_as_the_reason_hold_and_stops_are_left_out():
+    # the command rests at 100 µm from 0.1 s on; the tool stays 20 µm short of it, outside the 10 µm window
+    a = run_arrays()
+    t = a["time_s"]
+    reference = np.where(t >= 0.1, 100 * UM, 0.0)
+    analysis = {"groups": ["positioning"]}
+    result = analyze_data(fake_bag(with_tool(a, reference, reference - 20 * UM), analysis=analysis), "short.mcap")
+    assert "hold" not in result and "at_rest_max_um" not in result.get("positioning", {})
+    why = "in the one dwell of the reference does the scale come and stay within 10 µm of the target"
+    assert any(n.startswith("hold: not computed: " + why) for n in result["notes"]), result["notes"]
+    assert any(n.startswith("positioning: " + why) and n.endswith("left out: at_rest_max_um, stops")
+               for n in result["notes"]), result["notes"]

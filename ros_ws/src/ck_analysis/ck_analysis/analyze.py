@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -402,30 +402,56 @@ def _drive_cost(run: _Run) -> dict[str, float]:
     return out
 
 
-def _hold_windows(run: _Run) -> list[tuple[int, int]]:
-    """Sample ranges ``[begin, end)`` of the hold windows: each dwell of the reference from its
-    in-position time on (docs/metrics.md, hold)."""
-    windows = []
+class _HoldWindows(NamedTuple):
+    """Sample ranges ``[begin, end)`` of the hold windows, and how many dwells of the reference
+    there were and how many of them never came into the in-position window."""
+
+    windows: list[tuple[int, int]]
+    dwells: int
+    never_in_position: int
+
+    def why_none(self) -> str:
+        """Why there is no hold window (when :attr:`windows` is empty)."""
+        if self.dwells:
+            which = "the one dwell" if self.dwells == 1 else f"none of the {self.dwells} dwells"
+            return (f"in {which} of the reference does the scale come and stay within "
+                    f"{IN_POSITION_WINDOW_M * m.UM_PER_M:g} µm of the target for {HOLD_MIN_SAMPLES} samples (never in "
+                    "position)")
+        return (f"the reference never rests longer than the {HOLD_SETTLE_S:g} s in-position time plus "
+                f"{HOLD_MIN_SAMPLES} samples (no dwell to judge)")
+
+
+def _hold_windows(run: _Run) -> _HoldWindows:
+    """The hold windows: each dwell of the reference from its in-position time on (docs/metrics.md, hold)."""
+    windows, dwells, never = [], 0, 0
     for dwell in st.dwells(run.t, run.s.reference_m, run.s.reference_velocity_m_s):
         # in position as the CNC judges it: on its measuring system, the scale, against the reference
         # it follows (the programmed one, shifted by the temperature compensation if on)
         target = run.followed_m[dwell.first:dwell.end]
         away = np.flatnonzero(np.abs(run.s.scale_m[dwell.first:dwell.end] - target) > IN_POSITION_WINDOW_M)
         in_position = dwell.first + (int(away[-1]) + 1 if away.size else 0)
-        begin = max(in_position, int(np.searchsorted(run.t, dwell.arrival_s + HOLD_SETTLE_S - 1e-9)))
+        settled = max(dwell.first, int(np.searchsorted(run.t, dwell.arrival_s + HOLD_SETTLE_S - 1e-9)))
+        if dwell.end - settled < HOLD_MIN_SAMPLES:
+            continue  # too short a rest to judge
+        dwells += 1
+        begin = max(in_position, settled)
         if dwell.end - begin >= HOLD_MIN_SAMPLES:
             windows.append((begin, dwell.end))
-    return windows
+        else:
+            never += 1
+    return _HoldWindows(windows, dwells, never)
 
 
 def _positioning(run: _Run) -> dict[str, float]:
     """Positioning error at rest, contouring error in the cut, following error in traverses."""
     out: dict[str, float] = {}
-    windows = _hold_windows(run)
-    if windows:
-        at_rest = np.concatenate([run.error_m[a:b] for a, b in windows])
+    hold = _hold_windows(run)
+    if hold.windows:
+        at_rest = np.concatenate([run.error_m[a:b] for a, b in hold.windows])
         out["at_rest_max_um"] = m.max_abs_error_um(at_rest)
-        out["stops"] = float(len(windows))
+        out["stops"] = float(len(hold.windows))
+    else:
+        run.notes.append(f"positioning: {hold.why_none()}, left out: at_rest_max_um, stops")
     force = run.s.cutting_force_N
     moving = np.abs(run.s.reference_velocity_m_s) > m.MOVING_SPEED_M_S
     cutting = (force != 0.0) if force is not None else np.zeros_like(moving)
@@ -442,15 +468,15 @@ def _positioning(run: _Run) -> dict[str, float]:
 def _hold(run: _Run) -> dict[str, float]:
     """Standstill of the scale in every dwell of the reference, after its in-position time."""
     deviations, spans, starts, tool = [], [], [], []
-    for begin, end in _hold_windows(run):
+    hold = _hold_windows(run)
+    for begin, end in hold.windows:
         scale = run.s.scale_m[begin:end]
         deviations.append(st.hold_deviation_m(scale))
         spans.append(float(np.ptp(scale)))
         tool.append(st.hold_deviation_m(run.tool_m[begin:end]))
         starts.append(float(run.t[begin]))
     if not deviations:
-        raise _UnsupportedError(f"the reference never rests longer than the {HOLD_SETTLE_S:g} s in-position time "
-                                f"plus {HOLD_MIN_SAMPLES} samples, in position (no dwell to judge)")
+        raise _UnsupportedError(hold.why_none())
     worst = int(np.argmax(deviations))
     return {
         "dwells": float(len(deviations)),
