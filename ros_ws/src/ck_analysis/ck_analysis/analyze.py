@@ -21,6 +21,7 @@ from ck_analysis import iso230_2
 from ck_analysis import metrics as m
 from ck_analysis import standstill as st
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
+from ck_analysis.metric_names import METRIC_NAMES
 from ck_analysis.parameter_changes import Change, describe, read_changes
 from ck_analysis.signals import (
     OPTIONAL_TOPICS,
@@ -520,6 +521,9 @@ def _protection(run: _Run, bag: BagData) -> dict[str, float]:
 
 
 def _finite(group: str, values: dict[str, float], notes: list[str]) -> dict[str, float]:
+    unlisted = [name for name in values if name not in METRIC_NAMES[group]]
+    if unlisted:  # a defect of this package, not of the recording
+        raise RuntimeError(f"metric {group}.{unlisted[0]} is not in ck_analysis.metric_names.METRIC_NAMES")
     undefined = sorted(k for k, v in values.items() if not math.isfinite(v))
     if undefined:
         notes.append(f"{group}: undefined for this recording, left out: {', '.join(undefined)}")

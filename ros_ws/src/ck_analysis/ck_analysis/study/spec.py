@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from ck_analysis.metric_names import METRIC_NAMES, unknown_metric
 from ck_analysis.study.distributions import Values, Variation, parse_variation
 from ck_contract import params as params_mod
 from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
@@ -106,9 +107,7 @@ class Case:
 
 def metric_groups() -> tuple[str, ...]:
     """The metric groups a run's row has columns of (``GROUP.METRIC``)."""
-    from ck_analysis.analyze import METRIC_GROUPS
-
-    return METRIC_GROUPS
+    return tuple(METRIC_NAMES)
 
 
 def _error(source: str, message: str) -> ParameterError:
@@ -180,6 +179,9 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
         if metric.split(".", 1)[0] not in groups:
             raise _error(source, f"metric {metric!r}: no group {metric.split('.', 1)[0]!r}; allowed: a metric of "
                          f"{', '.join(groups)} (docs/metrics.md)")
+        why = unknown_metric(metric)
+        if why is not None:
+            raise _error(source, f"metrics: {why}; allowed: a GROUP.METRIC of docs/metrics.md")
     return StudySpec(source, seed, samples, scenarios, drives, strategies, fixed, parameters, tuple(metrics), text)
 
 
