@@ -17,8 +17,8 @@ from helpers import CKDRIVE, free_port, launched, messages_by_topic, run_env
 
 from ck_contract import cdr, pacing
 from ck_contract import topics as t
+from ck_contract.topics import resolved
 from ck_drive.bag_writer import message_definition
-from ck_drive.direct import resolved
 
 SUBPROTOCOL = "foxglove.sdk.v1"  # what foxglove-sdk servers speak (the ws-protocol of foxglove.websocket.v1)
 MESSAGE_DATA = 0x01

@@ -25,9 +25,10 @@ from ck_contract.messages import LOCKSTEP_QOS
 from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS
 from ck_contract.params_doc import sources
 from ck_contract.timebase import stamp_ns
+from ck_contract.topics import NAMESPACE
 from ck_dob_pkg.dob_node import DobNode
 from ck_drive.domains import DomainLease
-from ck_drive.graph import NAMESPACE, ros_context
+from ck_drive.graph import ros_context
 from ck_master_ctrl_pkg.master_node import MasterNode
 from ck_plant_pkg.injector_node import InjectorNode
 from ck_plant_pkg.plant_node import PlantNode

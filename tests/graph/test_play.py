@@ -17,7 +17,7 @@ from test_user_domain import WATCHED_TOPIC, Watcher
 
 from ck_contract import messages
 from ck_contract import topics as t
-from ck_drive.direct import resolved
+from ck_contract.topics import resolved
 from ck_drive.domains import DomainLease
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute

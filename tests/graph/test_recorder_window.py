@@ -19,8 +19,8 @@ from helpers import messages_by_topic
 from ck_contract import topics as t
 from ck_contract.lockstep_node import RECORDER_WINDOW_STEPS
 from ck_contract.scenarios import builtin_scenario
+from ck_contract.topics import resolved
 from ck_drive import graph
-from ck_drive.direct import resolved
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import prepare
 from ck_drive.runner import execute

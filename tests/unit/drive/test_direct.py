@@ -19,8 +19,9 @@ from ck_contract import cdr, records
 from ck_contract import topics as t
 from ck_contract.errors import CkDriveError
 from ck_contract.timebase import period_ns
+from ck_contract.topics import resolved
 from ck_drive.bag_writer import BagWriter
-from ck_drive.direct import resolved, run_direct
+from ck_drive.direct import run_direct
 from ck_drive.floor import run_direct_floor
 from ck_drive.progress import Progress
 from ck_drive.run_spec import RunSpec, prepare

@@ -31,6 +31,7 @@ from std_msgs.msg import String
 from ck_contract import cdr, messages, params, params_doc, transport, wiring
 from ck_contract import topics as t
 from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
+from ck_contract.executable import SIGINT_CODE, SIGTERM_CODE, Terminated, init_error, raise_on_sigterm
 from ck_contract.gate import StepGate
 from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_CHANGES_TOPIC
@@ -171,6 +172,9 @@ class LockstepNode(Node):
         missing += [f"a writer on {sub.topic_name!r} (from {wiring.publisher_of(name)!r})"
                     for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)
                     if sub.get_publisher_count() < 1]
+        if missing and self.get_namespace() == "/":
+            missing.append(f"(this node runs in the root namespace '/'; the launcher and the launch file run the "
+                           f"graph in {t.NAMESPACE!r}: -r __ns:={t.NAMESPACE})")
         return missing
 
     def _absent_readers(self, topic: str, readers: tuple[str, ...]) -> list[str]:
@@ -387,8 +391,9 @@ class LockstepNode(Node):
 def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | None = None) -> int:
     """``main`` of a node executable: init, spin until the run is done or fails, shut down.
 
-    Returns the process exit code: 0 when the run completed, 1 with a one-line message on
-    stderr naming the node and the reason otherwise.
+    Returns the process exit code: 0 when the run completed; 1 with a one-line message on stderr
+    naming the node and the reason otherwise; 130 after SIGINT and 143 after SIGTERM, each with a
+    line saying so (:mod:`ck_contract.executable`).
     """
     import sys
 
@@ -396,11 +401,15 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
 
     transport.use_graph_profiles()
     use_log_dir()
-    rclpy.init(args=args)
+    why = init_error(args)
+    if why is not None:
+        print(f"error: cannot start: {why}", file=sys.stderr, flush=True)
+        return 1
     node: LockstepNode | None = None
     executor = None
     code = 0
     try:
+        raise_on_sigterm()
         node = node_factory()
         executor = EventsExecutor()
         executor.add_node(node)
@@ -410,14 +419,18 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
         # Let the last messages reach their readers before the process goes away.
         node.flush()
     except (KeyboardInterrupt, ExternalShutdownException):
-        code = 130
+        print(f"node {node.role if node else 'start-up'}: interrupted (SIGINT)", file=sys.stderr, flush=True)
+        code = SIGINT_CODE
+    except Terminated:
+        print(f"node {node.role if node else 'start-up'}: stopped (SIGTERM)", file=sys.stderr, flush=True)
+        code = SIGTERM_CODE
     except NodeFailure as exc:
         print(f"error: {exc}", file=sys.stderr, flush=True)
         code = 1
         if node is not None:
             node.flush()  # what was published before the failure still reaches the recorder
-    except CkDriveError as exc:
-        print(f"error: node {node.role if node else '?'!r}: {exc}", file=sys.stderr, flush=True)
+    except CkDriveError as exc:  # before the node exists, the error names it itself
+        print(f"error: node {node.role!r}: {exc}" if node else f"error: {exc}", file=sys.stderr, flush=True)
         code = 1
     finally:
         # The executor goes first: destroying a node it still holds can wait forever on the

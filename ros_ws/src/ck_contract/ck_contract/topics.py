@@ -12,6 +12,14 @@ from typing import Any
 
 from ck_contract.errors import BagError
 
+NAMESPACE = "/ck"
+"""The namespace the launcher and the launch file run the graph in (``-r __ns:=/ck``)."""
+
+
+def resolved(topic: str) -> str:
+    """Topic name as the graph resolves it under :data:`NAMESPACE` (absolute names stay)."""
+    return topic if topic.startswith("/") else f"{NAMESPACE}/{topic}"
+
 # Joint names in sensor_msgs/JointState messages.
 MASTER_MOTOR = "master_motor"
 SLAVE_MOTOR = "slave_motor"

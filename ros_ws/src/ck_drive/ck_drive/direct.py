@@ -24,23 +24,18 @@ from ck_contract import topics as t
 from ck_contract.errors import BagError
 from ck_contract.pacing import PACING_MSG, PACING_TOPIC, REPORT_EVERY_STEPS, Pacer
 from ck_contract.timebase import period_ns
+from ck_contract.topics import resolved
 from ck_drive.bag_writer import BagWriter
 from ck_drive.progress import Progress
 from ck_drive.run_spec import RunSpec
 from ck_drive.schedule import StepSchedule, Unpack
 
-NAMESPACE = "/ck"
 _FLOAT64_BYTES = 8
 _NS_PER_S = 1_000_000_000
 _STAMP = np.dtype([("sec", "<i4"), ("nanosec", "<u4")])  # builtin_interfaces/Time at cdr.STAMP_OFFSET
 _STAMP_LIMIT_NS = 2**31 * _NS_PER_S  # the first stamp whose seconds an int32 does not hold
 PACED_BLOCK_S = 0.02
 """Wall time (s) of the steps a paced run writes at once: what a live viewer lags by at most."""
-
-
-def resolved(topic: str) -> str:
-    """Topic name as the graph resolves it under the run namespace (absolute names stay)."""
-    return topic if topic.startswith("/") else f"{NAMESPACE}/{topic}"
 
 
 class _Value(NamedTuple):

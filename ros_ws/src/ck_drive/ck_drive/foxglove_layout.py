@@ -15,18 +15,13 @@ import foxglove.layouts as fl
 from ck_contract import pacing
 from ck_contract import topics as t
 from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
+from ck_contract.topics import resolved
 
-NAMESPACE = "/ck"
 ERROR_TOPIC = "/ckdrive/position_error"
 """Output of the layout's script: servo and tool position error (µm) of every step."""
 
 
-def topic(name: str) -> str:
-    """A contract topic as a run records it (the run's namespace applied)."""
-    return name if name.startswith("/") else f"{NAMESPACE}/{name}"
-
-
-STATE, REFERENCE, ERRORS = topic(t.PLANT_STATE), topic(t.MASTER_REFERENCE), topic(t.ERROR_SOURCES_TOPIC)
+STATE, REFERENCE, ERRORS = resolved(t.PLANT_STATE), resolved(t.MASTER_REFERENCE), resolved(t.ERROR_SOURCES_TOPIC)
 SCALE_INDEX = t.PLANT_JOINTS.index(t.CARRIAGE_SCALE)
 CARRIAGE_INDEX = t.PLANT_JOINTS.index(t.CARRIAGE)
 ELASTIC_INDEX = t.ERROR_SOURCES.index("elastic")
@@ -86,7 +81,7 @@ def _plot(title: str, y_label: str, series: list[tuple[str, str]]) -> fl.PlotPan
 
 
 def _force(name: str) -> str:
-    return f"{topic(name)}.wrench.force.x"
+    return f"{resolved(name)}.wrench.force.x"
 
 
 def layout() -> fl.Layout:
@@ -101,16 +96,16 @@ def layout() -> fl.Layout:
                                                (_force(t.PRELOAD_COMMAND), "preload command")]),
         _plot("Cutting force and DOB estimate", "N", [(_force(t.CUTTING_FORCE), "cutting force"),
                                                       (_force(t.DOB_ESTIMATE), "DOB estimate")]),
-        _plot("Torque commands", "N·m", [(f"{topic(t.MASTER_TORQUE)}.effort[0]", "master"),
-                                         (f"{topic(t.SLAVE_TORQUE)}.effort[0]", "slave")]),
+        _plot("Torque commands", "N·m", [(f"{resolved(t.MASTER_TORQUE)}.effort[0]", "master"),
+                                         (f"{resolved(t.SLAVE_TORQUE)}.effort[0]", "slave")]),
     ]
     events = fl.SplitContainer(direction="column", items=[
         fl.SplitItem(proportion=1, content=fl.DiagnosticsDetailPanel(config=fl.DiagnosticsDetailConfig(
-            topic_to_render=topic(pacing.PACING_TOPIC), selected_name=pacing.REPORT_NAME, selected_hardware_id=""))),
+            topic_to_render=resolved(pacing.PACING_TOPIC), selected_name=pacing.REPORT_NAME, selected_hardware_id=""))),
         fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(config=fl.RawMessagesConfig(
-            topic_path=topic(pacing.PACING_TOPIC), expansion="all"))),
+            topic_path=resolved(pacing.PACING_TOPIC), expansion="all"))),
         fl.SplitItem(proportion=1, content=fl.RawMessagesPanel(title="Parameter changes", config=fl.RawMessagesConfig(
-            topic_path=topic(PARAMETER_CHANGES_TOPIC), expansion="all"))),
+            topic_path=resolved(PARAMETER_CHANGES_TOPIC), expansion="all"))),
         fl.SplitItem(proportion=1, content=fl.ParametersPanel(title="Run parameters")),
     ])
     grid = fl.SplitContainer(direction="column", items=[

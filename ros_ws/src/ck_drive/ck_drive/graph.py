@@ -30,10 +30,11 @@ from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
 from ck_contract.log_dir import use_log_dir
+from ck_contract.topics import NAMESPACE
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
 from ck_drive.interrupts import RunInterrupted
-from ck_drive.launch_file import NAMESPACE, executable_path, launch_plan
+from ck_drive.launch_file import executable_path, launch_plan
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import RunSpec

@@ -21,9 +21,9 @@ from pathlib import Path
 from typing import Any
 
 from ck_contract.errors import CkDriveError
+from ck_contract.topics import NAMESPACE
 
 LAUNCH_FILE_NAME = "ckdrive.launch.xml"
-NAMESPACE = "/ck"
 """The namespace of every node and topic of a run the launcher starts."""
 BAG_PATH_PARAMETER = "recorder.bag_path"
 """The recorder's own parameter: where it writes the bag when it runs alone."""

@@ -283,8 +283,8 @@ def main(args: list[str] | None = None) -> None:
     """Entry point of the ``recorder_node`` executable: record one run to ``recorder.bag_path``.
 
     Exit code 0 when the bag holds every step, 1 (one line on stderr) when the run stopped or the
-    bag cannot be written, 130 when interrupted; the bag is closed with its ``run_status`` in
-    every case it was opened.
+    bag cannot be written, 130 after SIGINT and 143 after SIGTERM (:mod:`ck_contract.executable`);
+    the bag is closed with its ``run_status`` in every case it was opened.
     """
     import sys
 
@@ -293,22 +293,29 @@ def main(args: list[str] | None = None) -> None:
     from rclpy.experimental import EventsExecutor
 
     from ck_contract import transport
+    from ck_contract.executable import SIGINT_CODE, SIGTERM_CODE, Terminated, init_error, raise_on_sigterm
 
     transport.use_graph_profiles()
     use_log_dir()
-    rclpy.init(args=args)
+    why = init_error(args)
+    if why is not None:
+        print(f"error: cannot start: {why}", file=sys.stderr, flush=True)
+        raise SystemExit(1)
     node: RecorderNode | None = None
     executor = None
     code, reason = 0, ""
     start = time.monotonic()
     try:
+        raise_on_sigterm()
         node = RecorderNode()
         node.get_logger().info(f"recording {node.n_steps} steps to {str(node.writer.path)!r}")
         executor = EventsExecutor()
         executor.add_node(node)
         record(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
-        code, reason = 130, "interrupted"
+        code, reason = SIGINT_CODE, "interrupted (SIGINT)"
+    except Terminated:
+        code, reason = SIGTERM_CODE, "stopped (SIGTERM)"
     except CkDriveError as exc:
         code, reason = 1, str(exc)
         print(f"error: {reason}", file=sys.stderr, flush=True)

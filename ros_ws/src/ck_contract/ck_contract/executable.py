@@ -1,0 +1,45 @@
+"""What every node executable does around its spin: start rclpy from its command line, and end on
+SIGINT or SIGTERM with the code a shell gives a process those signals end (130, 143).
+
+rclpy handles SIGINT (``KeyboardInterrupt`` or ``ExternalShutdownException``); SIGTERM raises
+:class:`Terminated` in the main thread, so the node closes what it holds (the recorder its bag)
+before it exits.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+from typing import Any
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.signals import SignalHandlerOptions
+
+SIGINT_CODE, SIGTERM_CODE = 128 + signal.SIGINT, 128 + signal.SIGTERM
+
+
+class Terminated(Exception):
+    """SIGTERM reached the executable."""
+
+
+def _raise_terminated(_signum: int, _frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one does not cut the shutdown short
+    raise Terminated
+
+
+def init_error(args: list[str] | None) -> str | None:
+    """Start rclpy from ``args`` (the executable's command line, ``--ros-args`` …), rclpy handling
+    SIGINT only; the reason it cannot (rcl's message without its source locations, e.g. a
+    parameter file that does not open), or None when it started."""
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.SIGINT)
+    except RCLError as exc:
+        return re.sub(r", at [^,]*:\d+", "", str(exc)).removeprefix("failed to initialize rcl: ")
+    return None
+
+
+def raise_on_sigterm() -> None:
+    """From now on SIGTERM raises :class:`Terminated` (once: later ones are ignored, so they do not
+    cut short the shutdown it starts)."""
+    signal.signal(signal.SIGTERM, _raise_terminated)

@@ -1,0 +1,93 @@
+"""A node executable started by hand, as ``ros2 run`` starts it, ends the way a shell expects: SIGINT
+gives 130 and SIGTERM 143, each with a line naming the node; a parameter file that does not open
+gives one error line and 1; the recorder closes its bag with the reason in every case."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from helpers import run_status
+
+from ck_contract.params import default_params_path
+from ck_drive.domains import DomainLease
+
+BIN = Path(sys.executable).parent
+WAIT_S = 4.0
+"""How long a node waits at the start barrier (alone, it waits there until stopped) before the signal."""
+
+
+def _start(executable: str, lease: DomainLease, cwd: Path, *ros_args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [str(BIN / executable), "--ros-args", "--params-file", str(default_params_path()), "-r", "__ns:=/ck",
+         "-p", "run.scenario:=step", *ros_args],
+        env={**os.environ, **lease.env()}, cwd=cwd, stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+@pytest.mark.parametrize(("sig", "code", "said"), [(signal.SIGINT, 130, "interrupted (SIGINT)"),
+                                                   (signal.SIGTERM, 143, "stopped (SIGTERM)")])
+def test_a_waiting_node_ends_on_a_signal_with_the_shell_code(tmp_path: Path, sig: signal.Signals, code: int,
+                                                           said: str) -> None:
+    lease = DomainLease()
+    try:
+        node = _start("master_node", lease, tmp_path)
+        time.sleep(WAIT_S)
+        node.send_signal(sig)
+        _out, err = node.communicate(timeout=20)
+    finally:
+        lease.release()
+    assert node.returncode == code, err
+    assert f"node master: {said}" in err.splitlines() and "Traceback" not in err
+
+
+def test_the_recorder_closes_its_bag_on_sigterm(tmp_path: Path) -> None:
+    bag = tmp_path / "stopped.mcap"
+    lease = DomainLease()
+    try:
+        recorder = _start("recorder_node", lease, tmp_path, "-p", f"recorder.bag_path:={bag}")
+        time.sleep(WAIT_S)
+        recorder.send_signal(signal.SIGTERM)
+        out, err = recorder.communicate(timeout=20)
+    finally:
+        lease.release()
+    assert recorder.returncode == 143, err
+    assert f"bag: {bag} (incomplete: stopped (SIGTERM), 0 of 600 steps)" in out.splitlines(), out
+    assert run_status(bag) == {**run_status(bag), "complete": "false", "reason": "stopped (SIGTERM)"}
+    assert not list(tmp_path.glob("*.part"))
+
+
+@pytest.mark.parametrize("executable", ["plant_node", "recorder_node"])
+def test_a_parameter_file_that_does_not_open_is_one_error_line(tmp_path: Path, executable: str) -> None:
+    lease = DomainLease()
+    try:
+        done = subprocess.run([str(BIN / executable), "--ros-args", "--params-file", str(tmp_path / "none.yaml")],
+                              env={**os.environ, **lease.env()}, cwd=tmp_path, capture_output=True,
+                              text=True, timeout=60)
+    finally:
+        lease.release()
+    assert done.returncode == 1, done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error:")]
+    assert errors == [f"error: cannot start: Couldn't parse params file: '--params-file {tmp_path / 'none.yaml'}'. "
+                      "Error: Error opening YAML file"], done.stderr
+    assert "Traceback" not in done.stderr and list(tmp_path.iterdir()) == []
+
+
+def test_a_node_started_in_the_root_namespace_says_where_the_graph_runs(tmp_path: Path) -> None:
+    lease = DomainLease()
+    try:
+        done = subprocess.run([str(BIN / "dob_node"), "--ros-args", "-p", "lockstep.start_timeout_s:=2.0"],
+                              env={**os.environ, **lease.env()}, cwd=tmp_path, capture_output=True, text=True,
+                              timeout=60)
+    finally:
+        lease.release()
+    assert done.returncode == 1
+    error, = (line for line in done.stderr.splitlines() if line.startswith("error:"))
+    assert "still waiting after lockstep.start_timeout_s = 2 s" in error
+    assert error.endswith("(this node runs in the root namespace '/'; the launcher and the launch file run the "
+                          "graph in '/ck': -r __ns:=/ck)")
