@@ -36,6 +36,15 @@ def test_every_numeric_group_is_compared_whatever_its_name():
     assert metric_rows(paced) == {"pacing.deadline_misses": 4.0}
 
 
+def test_runs_of_different_scenarios_are_compared_with_a_note():
+    same = compare_results([_result("a.mcap"), _result("b.mcap")], ["a", "b"])
+    assert same["notes"] == [] and "note:" not in format_comparison(same)
+    other = _result("c.mcap") | {"scenario": "iso230_2"}
+    mixed = compare_results([_result("a.mcap"), other], ["a", "c"])
+    note = "the runs play different scenarios (step, iso230_2): their differences are not of one motion"
+    assert mixed["notes"] == [note] and format_comparison(mixed).endswith(f"note: {note}")
+
+
 def test_two_runs_compared_with_overlaid_figures(tmp_path: Path):
     bags = []
     for drive in ("dual", "single"):

@@ -44,6 +44,8 @@ parameters:
     ("fixed: {friction.mu: 0.003}\nparameters: {friction.mu: {values: [0.003]}}", "friction.mu"),
     ("parameters: {friction.mu: {values: [0.003]}}\nmetrics: [trackin.max_abs_error_um]",
      "metric 'trackin.max_abs_error_um': no group 'trackin'; allowed: a metric of tracking,"),
+    ("parameters: {friction.mu: {values: [0.003, 0.004}}",
+     "study spec: not valid YAML: did not find expected ',' or ']' at line 1, column 49"),
     ("parameters: {friction.mu: {values: [0.003]}}\nmetrics: [tracking.max_abs_eror_um]",
      "metrics: no metric 'tracking.max_abs_eror_um'; closest: tracking.max_abs_error_um"),
 ])

@@ -57,10 +57,14 @@ def compare_results(results: Sequence[Mapping[str, Any]], labels: Sequence[str])
     for name in names:
         values = [rows.get(name) for rows in per_run]
         metrics[name] = {"values": values, "differences": [_difference(v, values[0]) for v in values]}
+    scenarios = list(dict.fromkeys(str(r.get("scenario")) for r in results))
+    notes = [f"the runs play different scenarios ({', '.join(scenarios)}): their differences are not of one "
+             "motion"] if len(scenarios) > 1 else []
     return versioned({
         "runs": [{"label": label, **{key: r.get(key) for key in IDENTITY}, "notes": list(r.get("notes", []))}
                  for label, r in zip(labels, results, strict=True)],
         "metrics": metrics,
+        "notes": notes,
     })
 
 
@@ -79,6 +83,7 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
              for n, run in enumerate(comparison["runs"])]
     lines.append("Δ: the run's value minus run 1's.")
     lines += text_table(header, rows, left_columns=1)
+    lines += [f"note: {note}" for note in comparison.get("notes", [])]
     return "\n".join(lines)
 
 

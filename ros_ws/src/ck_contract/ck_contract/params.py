@@ -204,6 +204,17 @@ def yaml_load(text: str) -> Any:
     return yaml.load(text, Loader=_Loader)
 
 
+def yaml_error(exc: Exception) -> str:
+    """A YAML parse error on one line: what went wrong and where (line, column, counted from 1)."""
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
+        mark = exc.problem_mark
+        where = f"{exc.problem} at line {mark.line + 1}, column {mark.column + 1}"
+        if exc.context and exc.context_mark is not None:
+            where += f" ({exc.context} from line {exc.context_mark.line + 1}, column {exc.context_mark.column + 1})"
+        return where
+    return " ".join(str(exc).split())
+
+
 def default_params_path() -> Path:
     """Path of the packaged CK61250 default parameter file."""
     return Path(str(resources.files("ck_contract").joinpath("config", DEFAULT_FILE_NAME)))
@@ -247,7 +258,7 @@ def parse_params_text(text: str, source: str = "parameter text") -> Params:
     try:
         doc = yaml_load(text)
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: a date or an int the constructors refuse
-        raise ParameterError(f"parameter file {source} is not valid YAML: {exc}") from None
+        raise ParameterError(f"parameter file {source} is not valid YAML: {yaml_error(exc)}") from None
     except RecursionError:
         raise ParameterError(
             f"parameter file {source} is nested too deeply to read; allowed: parameter groups a few levels deep"

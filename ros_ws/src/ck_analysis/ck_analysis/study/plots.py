@@ -66,7 +66,7 @@ def _tornado(case_summary: dict[str, Any], metric: str, path: Path) -> Path | No
     ax.axvline(effects["centre"], color="k", lw=1)
     ax.set_yticks(range(len(bars)), [f"{e['parameter']}\n{e['span'][0]:.4g} .. {e['span'][1]:.4g}" for e in bars],
                   fontsize=7)
-    ax.set_xlabel(f"{metric} (fitted, parameter from its lowest to its highest value run)")
+    ax.set_xlabel(f"{metric}\n(fitted, each parameter from its lowest to its highest value run)", fontsize=8)
     ax.set_title(f"{_label(case_summary)}: main effects, "
                  f"R² {effects['r2']:.2f}, {effects['n']} runs", fontsize=9)
     return save_figure(fig, path)

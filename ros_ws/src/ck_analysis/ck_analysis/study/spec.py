@@ -133,7 +133,7 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
     try:
         doc = params_mod.yaml_load(text)
     except (yaml.YAMLError, ValueError) as exc:
-        raise _error(source, f"not valid YAML: {exc}") from None
+        raise _error(source, f"not valid YAML: {params_mod.yaml_error(exc)}") from None
     if not isinstance(doc, Mapping):
         raise _error(source, f"must be a mapping of {', '.join(KEYS)}")
     unknown = [k for k in doc if k not in KEYS]
@@ -162,8 +162,12 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
     both = sorted(set(fixed) & set(parameters))
     if both:
         raise _error(source, f"parameter {both[0]!r} is both fixed and varied; allowed: one of the two")
-    distributed = any(not isinstance(v, Values) for v in parameters.values())
+    distributed = [name for name, v in parameters.items() if not isinstance(v, Values)]
     if distributed:
+        for key in ("seed", "samples"):
+            if key not in doc:
+                raise _error(source, f"no {key!r}; allowed: {key} = an integer >= {0 if key == 'seed' else 1}, which "
+                             f"a drawn parameter ({distributed[0]}) needs")
         seed = _int(source, "seed", doc.get("seed"), 0)
         samples = _int(source, "samples", doc.get("samples"), 1)
     else:
