@@ -11,10 +11,13 @@ package_name = 'ck_plant_pkg'
 
 # The extension ck_plant_pkg._kernels is compiled from the kernel sources (ck_plant_pkg/aot.py): numba's
 # on-disk cache of the JIT kernels is keyed on dynamics.py only and may predate an edited helper, so the
-# build gets an empty cache directory of its own.
-numba_cache_dir = tempfile.mkdtemp(prefix='ck_plant_pkg-build-numba-cache-')
-atexit.register(shutil.rmtree, numba_cache_dir, True)
-os.environ['NUMBA_CACHE_DIR'] = numba_cache_dir
+# build gets an empty cache directory of its own. The build's temporary files go in one folder removed at
+# its end: numba.pycc's compiler probes leave a folder with temp.c or temp.cxx behind in the temporary
+# folder at every build.
+build_tmp_dir = tempfile.mkdtemp(prefix='ck_plant_pkg-build-')
+atexit.register(shutil.rmtree, build_tmp_dir, True)
+os.environ['NUMBA_CACHE_DIR'] = os.path.join(build_tmp_dir, 'numba-cache')
+tempfile.tempdir = build_tmp_dir
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ck_plant_pkg.aot import extension  # noqa: E402
 
