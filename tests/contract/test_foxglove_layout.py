@@ -9,7 +9,8 @@ from pathlib import Path
 from ck_contract import pacing
 from ck_contract import topics as t
 from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
-from ck_drive.foxglove_layout import ERROR_TOPIC, layout_json, topic
+from ck_contract.topics import resolved
+from ck_drive.foxglove_layout import ERROR_TOPIC, layout_json
 
 LAYOUT = Path(__file__).resolve().parents[2] / "foxglove" / "ckdrive.json"
 
@@ -27,7 +28,8 @@ def test_the_shipped_layout_is_the_generated_one() -> None:
 
 def test_every_panel_reads_a_recorded_topic_or_the_layouts_own_script() -> None:
     doc = json.loads(LAYOUT.read_text(encoding="utf-8"))
-    recorded = {topic(spec.name) for spec in t.TOPICS} | {topic(pacing.PACING_TOPIC), topic(PARAMETER_CHANGES_TOPIC)}
+    recorded = {resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC),
+                                                            resolved(PARAMETER_CHANGES_TOPIC)}
     found = panels(doc["content"])
     assert [p["panelType"] for p in found].count("Plot") == 4
     paths = [s["value"] for p in found if p["panelType"] == "Plot" for s in p["config"]["paths"]]
