@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ck_analysis.metric_names import ALL_METRICS
 from ck_analysis.study.effects import main_effects
 from ck_analysis.study.spec import StudySpec
 
@@ -87,8 +88,18 @@ def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
                                       "effect": e.effect} for e in fit.effects],
                 },
             }
+        if len(done) > 1 and spec.parameters and _all_metrics_equal(done):
+            out["notes"].append(f"{case_label(key)}: its {len(done)} completed runs report the same value of every "
+                                f"metric: the parameters varied ({', '.join(spec.parameters)}) do not act on this "
+                                "case (a drive that does not read them?)")
         out["cases"].append(case)
     return out
+
+
+def _all_metrics_equal(rows: Sequence[dict[str, Any]]) -> bool:
+    """Whether every ``GROUP.METRIC`` column holds one value (or none) over ``rows``."""
+    names = {name for row in rows for name in row if name in ALL_METRICS}
+    return all(len({repr(row.get(name)) for row in rows}) == 1 for name in names)
 
 
 def format_summary(summary: dict[str, Any]) -> str:
