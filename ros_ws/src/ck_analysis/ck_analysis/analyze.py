@@ -405,11 +405,10 @@ def _drive_cost(run: _Run) -> dict[str, float]:
 
 class _HoldWindows(NamedTuple):
     """Sample ranges ``[begin, end)`` of the hold windows, and how many dwells of the reference
-    there were and how many of them never came into the in-position window."""
+    were long enough to judge (those without a window never came into position)."""
 
     windows: list[tuple[int, int]]
     dwells: int
-    never_in_position: int
 
     def why_none(self) -> str:
         """Why there is no hold window (when :attr:`windows` is empty)."""
@@ -424,7 +423,7 @@ class _HoldWindows(NamedTuple):
 
 def _hold_windows(run: _Run) -> _HoldWindows:
     """The hold windows: each dwell of the reference from its in-position time on (docs/metrics.md, hold)."""
-    windows, dwells, never = [], 0, 0
+    windows, dwells = [], 0
     for dwell in st.dwells(run.t, run.s.reference_m, run.s.reference_velocity_m_s):
         # in position as the CNC judges it: on its measuring system, the scale, against the reference
         # it follows (the programmed one, shifted by the temperature compensation if on)
@@ -438,9 +437,7 @@ def _hold_windows(run: _Run) -> _HoldWindows:
         begin = max(in_position, settled)
         if dwell.end - begin >= HOLD_MIN_SAMPLES:
             windows.append((begin, dwell.end))
-        else:
-            never += 1
-    return _HoldWindows(windows, dwells, never)
+    return _HoldWindows(windows, dwells)
 
 
 def _positioning(run: _Run) -> dict[str, float]:
