@@ -30,7 +30,7 @@ from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
 from ck_contract.log_dir import use_log_dir
-from ck_contract.topics import NAMESPACE
+from ck_contract.topics import NAMESPACE, resolved
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
 from ck_drive.interrupts import RunInterrupted
@@ -314,9 +314,9 @@ def last_error_line(log_path: Path) -> str:
 def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float, params_path: Path) -> str:
     """What an outside node must do to take ``role``'s place in the run (docs/contract.md), and the
     run's parameter file, scenario included, which the shipped node of the role takes as it is."""
-    reads = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") + (f" (step k-{lag})" if lag else " (step k)")
+    reads = ", ".join(resolved(name) + (f" (step k-{lag})" if lag else " (step k)")
                       for name, lag in wiring.INPUTS[role])
-    writes = ", ".join(f"{NAMESPACE}/{name}".replace("//", "/") for name in wiring.OUTPUTS[role])
+    writes = ", ".join(resolved(name) for name in wiring.OUTPUTS[role])
     return (f"waiting for the outside node {role!r}: start it as node {role!r} in namespace {NAMESPACE!r}, "
             f"ROS_DOMAIN_ID={domain_id}; it reads {reads}; it publishes {writes}, each stamped t_k; once matched "
             f"it publishes '{role}' on {NAMESPACE}/{READY_TOPIC} (docs/contract.md); "
