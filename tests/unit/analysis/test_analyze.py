@@ -303,7 +303,7 @@ def test_a_dwell_never_in_position_is_named_as_the_reason_hold_and_stops_are_lef
     analysis = {"groups": ["positioning"]}
     result = analyze_data(fake_bag(with_tool(a, reference, reference - 20 * UM), analysis=analysis), "short.mcap")
     assert "hold" not in result and "at_rest_max_um" not in result.get("positioning", {})
-    why = "in the one dwell of the reference does the scale come and stay within 10 µm of the target"
+    why = "the scale never comes and stays within 10 µm of the target for 10 samples in the one dwell of the reference"
     assert any(n.startswith("hold: not computed: " + why) for n in result["notes"]), result["notes"]
     assert any(n.startswith("positioning: " + why) and n.endswith("left out: at_rest_max_um, stops")
                for n in result["notes"]), result["notes"]

@@ -413,10 +413,9 @@ class _HoldWindows(NamedTuple):
     def why_none(self) -> str:
         """Why there is no hold window (when :attr:`windows` is empty)."""
         if self.dwells:
-            which = "the one dwell" if self.dwells == 1 else f"none of the {self.dwells} dwells"
-            return (f"in {which} of the reference does the scale come and stay within "
-                    f"{IN_POSITION_WINDOW_M * m.UM_PER_M:g} µm of the target for {HOLD_MIN_SAMPLES} samples (never in "
-                    "position)")
+            which = "the one dwell" if self.dwells == 1 else f"any of the {self.dwells} dwells"
+            return (f"the scale never comes and stays within {IN_POSITION_WINDOW_M * m.UM_PER_M:g} µm of the "
+                    f"target for {HOLD_MIN_SAMPLES} samples in {which} of the reference (never in position)")
         return (f"the reference never rests longer than the {HOLD_SETTLE_S:g} s in-position time plus "
                 f"{HOLD_MIN_SAMPLES} samples (no dwell to judge)")
 
