@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from ck_contract.errors import CkDriveError, ParameterError
+from ck_contract.params import SCHEMA
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
 from ck_drive.interrupts import interrupts_raise, signal_exit_code
 
@@ -242,7 +243,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
                        scenario_file=rerun.scenario_file or None, changes=rerun.changes)
     if a.pace is not None:
         if not a.pace >= 0 or a.pace == float("inf"):
-            raise ParameterError(f"--pace {a.pace!r}; allowed: a number >= 0 (0 = as fast as possible, 1 = real time)")
+            raise ParameterError(f"--pace {a.pace!r}; allowed: {SCHEMA['lockstep.pace'].allowed()} "
+                                 "(0 = as fast as possible, 1 = real time)")
         options["overrides"]["lockstep.pace"] = a.pace
     spec = prepare(scenario, executor=a.executor, bag_path=a.bag, external=a.external, launch_file=a.launch_file,
                    **options)

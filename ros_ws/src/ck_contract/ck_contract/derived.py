@@ -122,6 +122,11 @@ def fastest_rate_per_s(p: Mapping[str, float | int | str | bool], d: Derived) ->
     return max(w_branch, w_servo)
 
 
+MAX_PACED_STEP_S = 3600.0
+"""Longest wall time (s) a paced step may last: one hour (a pace far below it is a mistake, and past
+the platform's clock range)."""
+
+
 def cross_check(p: Mapping[str, float | int | str | bool]) -> None:
     """Checks that involve several parameters. Raises :class:`ParameterError`."""
     eps = contact_ratio(
@@ -140,6 +145,13 @@ def cross_check(p: Mapping[str, float | int | str | bool]) -> None:
             f"control.period_s = {p['control.period_s']!r} with plant.substeps = {p['plant.substeps']!r} gives an "
             f"integration step of {dt_sub:.3g} s, too long for the plant's fastest mode ({rate:.4g} rad/s); "
             f"allowed: control.period_s / plant.substeps <= {RK4_STABILITY_LIMIT / rate:.3g} s"
+        )
+    pace = float(p["lockstep.pace"])
+    if pace > 0 and float(p["control.period_s"]) / pace > MAX_PACED_STEP_S:
+        raise ParameterError(
+            f"lockstep.pace = {pace!r} makes a step of control.period_s = {p['control.period_s']!r} s last "
+            f"{float(p['control.period_s']) / pace:.3g} s of wall time; allowed: 0 (as fast as possible), or a pace "
+            f">= {float(p['control.period_s']) / MAX_PACED_STEP_S:.3g} (a step of at most {MAX_PACED_STEP_S:g} s)"
         )
     if float(p["motor.rated_torque_Nm"]) > float(p["motor.torque_limit_Nm"]):
         raise ParameterError(
