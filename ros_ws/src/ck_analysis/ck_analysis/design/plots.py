@@ -48,15 +48,21 @@ def loop_bode(p: Params, loop: str, margins: Margins, path: Path) -> None:
     values = response(sys, f)
     fig, (mag, ph) = _bode_axes(LOOP_TITLES[loop])
     phase_deg = np.degrees(np.unwrap(np.angle(values)))
-    if np.isfinite(margins.crossover_Hz):  # whole turns off, so the phase at crossover reads against -180°
+    # whole turns off, so the phase reads against -180° at the crossover (or, without one, at the -180° crossing)
+    if np.isfinite(margins.crossover_Hz):
         phase_deg -= 360.0 * np.ceil(np.interp(margins.crossover_Hz, f, phase_deg) / 360.0)
+    elif np.isfinite(margins.phase_crossover_Hz):
+        phase_deg -= 360.0 * np.round((np.interp(margins.phase_crossover_Hz, f, phase_deg) + 180.0) / 360.0)
     mag.semilogx(f, 20 * np.log10(np.abs(values)))
     ph.semilogx(f, phase_deg)
     mag.axhline(0.0, color="k", lw=0.8)
     ph.axhline(-180.0, color="k", lw=0.8)
+    if not np.isfinite(margins.crossover_Hz):
+        mag.plot([], [], " ", label="no 0 dB crossing: no phase margin")
     for ax in (mag, ph):
-        ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
-                   label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
+        if np.isfinite(margins.crossover_Hz):
+            ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
+                       label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
         if np.isfinite(margins.phase_crossover_Hz):
             ax.axvline(margins.phase_crossover_Hz, color="tab:red", ls=":",
                        label=f"-180° at {margins.phase_crossover_Hz:.1f} Hz, GM {margins.gain_margin_dB:.1f} dB")
