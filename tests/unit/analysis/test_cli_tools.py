@@ -183,3 +183,16 @@ def test_design_and_analyze_outputs_and_drives_are_refused_on_one_line(bags: tup
     one_error_line(done, *words)
     assert "Traceback" not in done.stderr
     assert done.stdout == "" or args[0] == "analyze"  # a folder /proc refuses is found when made, after the summary
+
+
+@pytest.mark.parametrize(("argv", "positional", "port"), [
+    (["run", "--foxglove", "step"], ("scenario", "step"), 8765),
+    (["run", "step", "--foxglove"], ("scenario", "step"), 8765),
+    (["run", "--foxglove", "9001", "step"], ("scenario", "step"), 9001),
+    (["play", "--foxglove", "b.mcap"], ("bag", "b.mcap"), 8765),
+])
+def test_foxglove_without_a_port_leaves_the_scenario_or_bag_that_follows(argv, positional, port):
+    from ck_analysis.cli import _foxglove_port_given
+
+    args = _parser().parse_args(_foxglove_port_given(argv))
+    assert getattr(args, positional[0]) == positional[1] and args.foxglove == port

@@ -498,10 +498,22 @@ def one_line(message: str) -> str:
     return "; ".join(line.strip() for line in message.splitlines() if line.strip())
 
 
+def _foxglove_port_given(argv: Sequence[str]) -> list[str]:
+    """``argv`` with each ``--foxglove`` not followed by a port written ``--foxglove=<default port>``,
+    so the optional PORT never takes the scenario or bag that follows (``run --foxglove step``)."""
+    from ck_drive.foxglove_tap import DEFAULT_PORT
+
+    out = list(argv)
+    for i, arg in enumerate(out):
+        if arg == "--foxglove" and (i + 1 == len(out) or not out[i + 1].lstrip("-").isdigit()):
+            out[i] = f"--foxglove={DEFAULT_PORT}"
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``ckdrive``; returns the exit code."""
     parser = _parser()
-    args, unknown = parser.parse_known_args(argv)
+    args, unknown = parser.parse_known_args(_foxglove_port_given(sys.argv[1:] if argv is None else argv))
     if unknown:  # named by the command they were given to, as its other usage errors are
         parser.commands[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
