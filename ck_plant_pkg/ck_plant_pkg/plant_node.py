@@ -117,14 +117,14 @@ class PlantNode(LockstepNode):
             if k + 1 < self.n_steps:
                 self.publish_outputs(k + 1)
             return
+        if (k + 1) % REPORT_EVERY_STEPS == 0 or k + 1 == self.n_steps:  # steps 0 .. k released, as in direct
+            report = self.pacer.report(k, self.stamp_ns(k), final=k + 1 == self.n_steps)
+            self._pubs[PACING_TOPIC].publish(cdr.encode_diagnostic(report))
         if k + 1 < self.n_steps:
             self.pacer.release(k + 1)
             self.publish_outputs(k + 1)
             if self.pacer.policy == "hold":
                 self._hold_timer.reset()  # fires one paced period after this release: the next deadline
-        if (k + 1) % REPORT_EVERY_STEPS == 0 or k + 1 == self.n_steps:
-            report = self.pacer.report(k, self.stamp_ns(k), final=k + 1 == self.n_steps)
-            self._pubs[PACING_TOPIC].publish(cdr.encode_diagnostic(report))
 
     def _on_deadline(self) -> None:
         """Under ``hold``: at the deadline of step ``k + 1`` integrate step ``k`` with what is in,

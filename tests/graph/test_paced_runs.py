@@ -96,6 +96,7 @@ def test_wait_waits_for_a_late_node_and_stays_bit_identical(
     assert sorted(recorded) == sorted([*reference, "/ck/" + pacing.PACING_TOPIC])
     status = run_status(bag)
     assert reports[-1]["final"] == "true" and reports[-1]["step"] == str(N_STEPS - 1)
+    assert all(int(r["released_steps"]) == int(r["step"]) + 1 for r in reports)  # steps 0 .. step released
     # The late steps were released at least LATE_BY_S after their deadlines.
     assert int(status["pacing_deadline_misses"]) >= 2
     assert int(status["pacing_worst_lateness_ns"]) >= LATE_BY_S * 1e9 * 0.9
