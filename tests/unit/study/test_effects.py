@@ -38,3 +38,9 @@ def test_factorial_grid_gives_the_difference_of_level_means() -> None:
 
 def test_too_few_runs_give_no_fit() -> None:
     assert main_effects({"a": np.array([1.0, 2.0])}, np.array([1.0, np.nan])) is None
+
+
+def test_a_metric_the_same_in_every_run_has_zero_effects_and_no_r2() -> None:
+    fit = main_effects({"a": np.array([1.0, 2.0, 3.0, 4.0])}, np.full(4, 0.1 + 0.2))
+    assert fit is not None and fit.effects[0].effect == 0.0 and fit.centre == 0.1 + 0.2
+    assert np.isnan(fit.r2)

@@ -28,7 +28,7 @@ drives: [dual]
 parameters:
   protection.following_error_limit_m: {values: [0.005, 1.0e-6]}
   carriage.mass_kg: {values: [9000, 10000, 11000]}
-metrics: [tracking.max_abs_error_um, tracking.in_position_time_ms]
+metrics: [tracking.max_abs_error_um, tracking.servo_max_abs_error_um]
 """
 RUNS = 6
 
@@ -76,8 +76,8 @@ def test_each_run_is_a_row_from_its_own_bag(with_bags: Path) -> None:
     assert all(r["steps"] < 500 and r["tracking.max_abs_error_um"] > 0 for r in tripped)  # analysed up to the trip
     assert all(r["complete"] and r["reason"] == "" for r in rows if r not in tripped)
     plots = {p.name for p in (with_bags / "plots").iterdir()}
-    assert {"hist_tracking.max_abs_error_um.png", "scatter_tracking.in_position_time_ms.png",
-            "tornado_step_dual_tracking.in_position_time_ms.png"} <= plots
+    assert {"hist_tracking.max_abs_error_um.png", "scatter_tracking.servo_max_abs_error_um.png",
+            "tornado_step_dual_tracking.servo_max_abs_error_um.png"} <= plots
     summary = json.loads((with_bags / "summary.json").read_text(encoding="utf-8"))
     assert next(iter(summary)) == "schema_version" and summary["schema_version"] == 1
 

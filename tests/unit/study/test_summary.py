@@ -21,3 +21,11 @@ def test_a_case_whose_runs_do_not_differ_is_noted_and_one_that_does_is_not():
     assert notes == ["reversal_disturbance / single: its 2 completed runs report the same value of every metric: "
                      "the parameters varied (master.position_gain_per_s) do not act on this case (a drive that does "
                      "not read them?)"]
+
+
+def test_a_metric_the_same_in_every_run_says_so_instead_of_an_r2():
+    from ck_analysis.study.summary import format_summary
+
+    rows = [_row("dual", 50, 3.0), _row("dual", 90, 3.0), _row("dual", 70, 3.0)]
+    text = format_summary(summarize(SPEC, rows))
+    assert "main effects (low -> high, the metric is the same in every run): master.position_gain_per_s +0" in text

@@ -12,6 +12,7 @@ means the tornado describes the metric poorly. Definition also in docs/studies.m
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -62,11 +63,13 @@ def main_effects(parameters: Mapping[str, np.ndarray], metric: np.ndarray) -> Ef
     y = y[keep]
     if not spans or y.size < len(spans) + 2:
         return None
-    design = np.column_stack([np.ones(y.size), *coded])
-    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
-    residual = y - design @ coef
     total = float(np.sum((y - y.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(residual**2)) / total if total > 0 else 1.0
+    if total == 0.0:  # the same metric in every run: no effect, and no variance for R² to explain
+        coef, r2 = np.concatenate([[float(y[0])], np.zeros(len(coded))]), math.nan
+    else:
+        design = np.column_stack([np.ones(y.size), *coded])
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        r2 = 1.0 - float(np.sum((y - design @ coef) ** 2)) / total
     centre = float(coef[0])
     effects = [Effect(name, spans[name], centre - float(b), centre + float(b)) for name, b in zip(spans, coef[1:],
                                                                                                   strict=True)]

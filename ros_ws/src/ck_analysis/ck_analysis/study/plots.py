@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -56,8 +57,8 @@ def _histogram(rows: Sequence[dict[str, Any]], metric: str, path: Path) -> Path 
 
 def _tornado(case_summary: dict[str, Any], metric: str, path: Path) -> Path | None:
     effects = case_summary["metrics"].get(metric, {}).get("effects")
-    if not effects or not effects["by_parameter"]:
-        return None
+    if not effects or not effects["by_parameter"] or not math.isfinite(effects["r2"]):
+        return None  # no fit, or the metric is the same in every run (no bar to draw)
     bars = effects["by_parameter"][::-1]  # largest on top
     fig = Figure(figsize=(7.0, 1.2 + 0.45 * len(bars)), layout="constrained")
     ax = fig.add_subplot()

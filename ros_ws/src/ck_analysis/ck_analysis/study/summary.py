@@ -115,6 +115,8 @@ def format_summary(summary: dict[str, Any]) -> str:
             effects = s["effects"]
             if effects:
                 top = ", ".join(f"{e['parameter']} {e['effect']:+.3g}" for e in effects["by_parameter"][:3])
-                lines.append(f"    main effects (low -> high, R² {effects['r2']:.2f}): {top}")
+                r2 = effects["r2"]
+                fit = "the metric is the same in every run" if r2 is None or not math.isfinite(r2) else f"R² {r2:.2f}"
+                lines.append(f"    main effects (low -> high, {fit}): {top}")
     lines.extend(f"note: {note}" for note in summary["notes"])
     return "\n".join(lines)
