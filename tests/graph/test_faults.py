@@ -5,11 +5,12 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from helpers import alive, launched, run_status, wait_for_nodes
+from helpers import CKDRIVE, alive, launched, run_env, run_status, wait_for_nodes
 
 from ck_analysis.bag import read_bag
 
@@ -99,3 +100,16 @@ def test_a_stopped_node_is_named_first_and_found_within_5_s(tmp_path: Path) -> N
     assert err.count("\n") == 1, err
     check_incomplete_bag(bag, "is stopped")
     assert not any(alive(p) for p in kids), "no process of the run is left"
+
+
+def test_a_node_process_that_reports_its_own_failure_is_named_once(tmp_path: Path) -> None:
+    """A trip in the master process of ``processes`` reads as the master's own error, its process after it."""
+    bag = tmp_path / "trip.mcap"
+    done = subprocess.run([CKDRIVE, "run", "step", "--executor", "processes", "--no-progress", "--bag", str(bag),
+                           "--set", "protection.following_error_limit_m=1e-6"],
+                          capture_output=True, text=True, timeout=120, env=run_env())
+    assert done.returncode == 1, done.stderr
+    error, = (line for line in done.stderr.splitlines() if line.startswith("error:"))
+    assert error.startswith("error: run failed: node 'master' failed: following-error trip at step "), error
+    assert error.count("failed:") == 2 and "(process " in error and "went quiet" not in error, error
+    check_incomplete_bag(bag, "following-error trip")

@@ -307,3 +307,14 @@ def test_a_dwell_never_in_position_is_named_as_the_reason_hold_and_stops_are_lef
     assert any(n.startswith("hold: not computed: " + why) for n in result["notes"]), result["notes"]
     assert any(n.startswith("positioning: " + why) and n.endswith("left out: at_rest_max_um, stops")
                for n in result["notes"]), result["notes"]
+
+
+def test_pacing_that_counts_more_steps_than_the_bag_holds_is_noted():
+    bag = fake_bag()
+    bag.metadata["run_status"] = {**bag.metadata["run_status"], "pacing_pace": "1.0",
+                                  "pacing_on_deadline_miss": "hold", "pacing_released_steps": "3004",
+                                  "pacing_deadline_misses": "3004"}
+    result = analyze_data(bag, "held.mcap")
+    assert result["pacing"]["released_steps"] == 3004 and result["steps"] == 3000
+    assert any(n.startswith("pacing: the plant released 3004 steps, the bag holds 3000 complete ones")
+               for n in result["notes"]), result["notes"]

@@ -580,6 +580,11 @@ def analyze_data(bag: BagData, path: str, params_file: str | None = None,
     groups = _groups(analysis)
     signals = extract_signals(bag, float(params["control.period_s"]))
     result["steps"] = signals.steps
+    released = result.get("pacing", {}).get("released_steps", 0)
+    if released > signals.steps:
+        notes.append(f"pacing: the plant released {released} steps, the bag holds {signals.steps} complete ones "
+                     "(it went on after the run failed, or the recording lagged): the pacing numbers count all "
+                     f"{released}")
     if signals.steps == 0:
         notes.append("the recording holds no complete control step")
         result["notes"] = notes

@@ -365,10 +365,12 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                     # The reporter waited for a node that stopped publishing: name that node first.
                     raise NodeFailure(culprit, f"its output went missing first (recorded: "
                                                f"{recorder.quiet_topics()}); node {role!r} reported: {own}")
-                outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
-                detail = f"; it reported: {own}" if own else ""
                 state = "has not exited yet" if code is None else describe_exit(code)
-                raise NodeFailure(role, f"process {child.pid} {state}{detail}; "
+                own = own.removeprefix(f"node {role!r} failed: ")  # its own error names it already
+                if own:
+                    raise NodeFailure(role, f"{own} (process {child.pid} {state})")
+                outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
+                raise NodeFailure(role, f"process {child.pid} {state}; "
                                         f"its topics {outputs} went quiet (recorded: {recorder.quiet_topics()})")
 
         def record() -> int:
