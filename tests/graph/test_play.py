@@ -175,3 +175,26 @@ def test_a_bag_cut_short_is_refused(bag: Path, tmp_path: Path) -> None:
     assert done.stderr.strip() == (f"error: bag {str(cut)!r} is cut short (it does not end as an MCAP file ends: a "
                                    "run that was killed, a copy that did not finish?); allowed: a closed bag")
     assert done.stdout == ""  # nothing announced, nothing played
+
+
+def test_its_own_clock_runs_to_the_last_message(bag: Path) -> None:
+    """With --clock, /clock ticks at its rate, never ahead of the message being played, and once more at
+    the last message's time: a sim-time reader reaches the end of the bag."""
+    from ck_drive.play import Bag, PlayOptions, play_pass
+
+    now, clocks, last = [0], [], [0]
+
+    def publish(topic: str, log_ns: int, _data: bytes) -> None:
+        if topic == "/clock":
+            clocks.append(log_ns)
+        else:
+            last[0] = log_ns
+
+    def sleep_s(seconds: float) -> None:
+        now[0] += max(1, round(seconds * 1e9))
+
+    recorded = Bag(bag)
+    topics = [x.name for x in recorded.select(None) if x.name != "/clock"]
+    play_pass(recorded, topics, PlayOptions(clock_Hz=40.0), publish, clock_ns=lambda: now[0], sleep_s=sleep_s)
+    assert clocks == sorted(clocks) and len(clocks) >= 0.599 * 40
+    assert clocks[-1] == last[0]  # the last message's time, 0.599 s after the first

@@ -180,12 +180,14 @@ class Played(NamedTuple):
 def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Publish,
               clock_ns: Callable[[], int] = time.monotonic_ns, sleep_s: Callable[[float], None] = time.sleep) -> Played:
     """One pass over the bag: ``publish(topic, log time ns, data)`` of every message of ``topics``
-    at its wall time, and of ``/clock`` every 1/clock_Hz when asked."""
+    at its wall time, and of ``/clock`` every 1/clock_Hz when asked, and once more at the last
+    message's time (so a sim-time reader reaches the end of the bag)."""
     start_ns: int | None = None
     first_log_ns = 0
     clock_every_ns = None if options.clock_Hz is None else round(1e9 / options.clock_Hz)
     next_clock_ns = 0
     played = worst_late_ns = 0
+    last_clock_ns = last_log_ns = None
     for topic, log_ns, data in bag.messages(topics):
         if start_ns is None:
             start_ns, first_log_ns = clock_ns(), log_ns
@@ -193,8 +195,8 @@ def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Pu
         while True:
             now = clock_ns()
             if clock_every_ns is not None and now >= start_ns + next_clock_ns:
-                sim_ns = first_log_ns + round((now - start_ns) * options.rate)
-                publish(t.CLOCK, min(sim_ns, log_ns), cdr.encode_clock(min(sim_ns, log_ns)))
+                last_clock_ns = min(first_log_ns + round((now - start_ns) * options.rate), log_ns)
+                publish(t.CLOCK, last_clock_ns, cdr.encode_clock(last_clock_ns))
                 next_clock_ns += clock_every_ns
                 continue
             wake = due_ns if clock_every_ns is None else min(due_ns, start_ns + next_clock_ns)
@@ -204,6 +206,9 @@ def play_pass(bag: Bag, topics: Sequence[str], options: PlayOptions, publish: Pu
         worst_late_ns = max(worst_late_ns, now - due_ns)
         publish(topic, log_ns, data)
         played += 1
+        last_log_ns = log_ns
+    if clock_every_ns is not None and last_log_ns is not None and last_clock_ns != last_log_ns:
+        publish(t.CLOCK, last_log_ns, cdr.encode_clock(last_log_ns))  # the clock ends where the bag does
     return Played(played, worst_late_ns)
 
 
@@ -240,8 +245,11 @@ def play(
                 if options.clock_Hz is not None:
                     tap.add_topic(t.CLOCK, CLOCK_TYPE)
             announce(f"domain {lease.domain_id} (to listen: {' '.join(f'{k}={v}' for k, v in lease.env().items())})")
+            own_clock = "" if options.clock_Hz is None else (
+                f", and {t.CLOCK} of its own at {options.clock_Hz:g} Hz (the recorded one is not played)")
             announce(f"playing {str(bag.path)!r}: {sum(bag.counts[x.name] for x in chosen)} messages on "
-                     f"{len(chosen)} topics at {options.rate:g}x real time{', looping' if options.loop else ''}")
+                     f"{len(chosen)} topic{'' if len(chosen) == 1 else 's'}{own_clock} at {options.rate:g}x real "
+                     f"time{', looping' if options.loop else ''}")
 
             def publish(topic: str, log_ns: int, data: bytes) -> None:
                 publishers[topic].publish(data)
