@@ -100,3 +100,15 @@ def test_a_node_alone_says_what_it_waits_for_and_gives_up_at_the_start_timeout()
     assert "readers of '/ck/plant/joint_states' (0 of 4; missing: dob, master, slave, recorder)" in waits[-1]
     error = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(error) == 1 and "lockstep.start_timeout_s = 3.5 s" in error[0], result.stderr
+
+
+def test_a_ros_run_tells_its_start_up_from_its_stepping(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The wall time of a ROS run holds its discovery and start barrier; the outcome says how much, and
+    the real-time factor from step 0 on leaves it out. A direct run has none."""
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    composed = execute(prepare("step", executor="composed", bag_path=tmp_path / "c.mcap"), show_progress=False)
+    assert 0 < composed.before_first_step_s < composed.wall_s
+    assert composed.stepping_real_time_factor == composed.sim_s / (composed.wall_s - composed.before_first_step_s)
+    assert composed.stepping_real_time_factor > composed.real_time_factor
+    direct = execute(prepare("step", bag_path=tmp_path / "d.mcap"), show_progress=False)
+    assert direct.before_first_step_s == 0 and direct.stepping_real_time_factor == direct.real_time_factor

@@ -258,8 +258,14 @@ def _cmd_run(a: argparse.Namespace) -> int:
     result = analyze_bag(str(outcome.bag_path))
     result["real_time_factor"] = outcome.real_time_factor
     print(f"bag: {outcome.bag_path}")
+    def factor(x: float) -> str:
+        return f"{x:.2g}x" if x < 10 else f"{x:.0f}x"
+
+    start_up = "" if not outcome.before_first_step_s else (
+        f"; {factor(outcome.stepping_real_time_factor)} from step 0 on, after {outcome.before_first_step_s:.1f} s "
+        "of discovery and start barrier")
     print(f"{outcome.steps} steps, {outcome.sim_s:.3f} s simulated in {outcome.wall_s:.2f} s "
-          f"(real-time factor {outcome.real_time_factor:.1f}x, executor {spec.executor}, "
+          f"(real-time factor {factor(outcome.real_time_factor)}{start_up}, executor {spec.executor}, "
           f"drive {spec.params['control.drive']})")
     print(format_summary(result))
     if a.json:

@@ -15,6 +15,8 @@ class Progress:
         self._period_s = period_s
         self._shown = 0
         self._start = time.monotonic()
+        self.first_step_at: float | None = None
+        """Monotonic time (s) the first complete step was reported (None before)."""
         self._bar = tqdm(
             total=round(n_steps * period_s, 3), unit="s", desc=label, file=sys.stderr, disable=not enabled,
             bar_format="{desc}: {percentage:3.0f}%|{bar}| sim {n:.2f}/{total:.2f} s {postfix}",
@@ -23,6 +25,8 @@ class Progress:
 
     def update(self, steps_done: int) -> None:
         """Advance the bar to ``steps_done`` steps (cheap: redraws at most four times a second)."""
+        if steps_done and self.first_step_at is None:
+            self.first_step_at = time.monotonic()
         if steps_done - self._shown < 50:
             return
         sim_s = steps_done * self._period_s

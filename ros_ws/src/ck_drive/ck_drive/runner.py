@@ -34,11 +34,20 @@ class RunOutcome:
     n_steps: int
     wall_s: float
     sim_s: float
+    before_first_step_s: float = 0.0
+    """Of ``wall_s``, the time (s) before the first step was recorded: a ROS graph's discovery and
+    start barrier, outside nodes included (to about 0.05 s); 0 for ``direct``."""
 
     @property
     def real_time_factor(self) -> float:
         """Simulated seconds per wall-clock second."""
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
+
+    @property
+    def stepping_real_time_factor(self) -> float:
+        """Simulated seconds per wall-clock second from the first step on (start-up left out)."""
+        stepping_s = self.wall_s - self.before_first_step_s
+        return self.sim_s / stepping_s if stepping_s > 0 else float("inf")
 
 
 class RunFailed(CkDriveError):
@@ -139,7 +148,11 @@ def _execute(
             "wall_s": f"{wall_s:.3f}",
             **(writer.status() if isinstance(writer, TappedWriter) else {}),
         })
-    outcome = RunOutcome(spec.bag_path, failure is None, reason, steps, spec.n_steps, wall_s, steps * period_s)
+    waited_s = wall_s if progress.first_step_at is None else progress.first_step_at - start
+    if spec.executor == "direct":
+        waited_s = 0.0  # no graph to start: its first step is its first block's work
+    outcome = RunOutcome(spec.bag_path, failure is None, reason, steps, spec.n_steps, wall_s, steps * period_s,
+                         waited_s)
     if isinstance(failure, (CkDriveError, KeyboardInterrupt)):
         raise RunFailed(outcome) from failure
     if failure is not None:
