@@ -237,7 +237,7 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
             Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
                 "Into ±2 % of the step (2 µm) for good, counted from the end of the 86 ms interpolated move (a CNC "
                 "does not command an ideal step), as a drive's positioning-completion time is: 0 means the tool "
-                "is inside the band when the command arrives. The paper states no band; step_ideal's "
+                "is inside the band from the command's arrival on. The paper states no band; step_ideal's "
                 "settling_time_ms is the ideal step's."),
             Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
                 "From the end of the commanded move until the tool stays within the 10 µm CNC in-position window "
