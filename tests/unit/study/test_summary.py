@@ -18,9 +18,17 @@ def _row(drive: str, gain: float, error_um: float) -> dict:
 def test_a_case_whose_runs_do_not_differ_is_noted_and_one_that_does_is_not():
     rows = [_row("dual", 50, 3.0), _row("dual", 90, 2.5), _row("single", 50, 7.0), _row("single", 90, 7.0)]
     notes = summarize(SPEC, rows)["notes"]
-    assert notes == ["reversal_disturbance / single: its 2 completed runs report the same value of every metric: "
-                     "the parameters varied (master.position_gain_per_s) do not act on this case (a drive that does "
-                     "not read them?)"]
+    assert notes == ["reversal_disturbance / single: master.position_gain_per_s does not act on this case: runs "
+                     "that differ only in it report the same value of every metric (a drive that does not read it?)"]
+
+
+def test_of_two_parameters_the_one_that_does_not_act_is_named():
+    spec = parse_spec("drives: [single]\nparameters: {master.position_gain_per_s: {values: [50, 90]},\n"
+                      "  single.position_gain_per_s: {values: [60, 80]}}\nmetrics: [tracking.max_abs_error_um]")
+    rows = [_row("single", gain, 7.0 if single == 60 else 6.0) | {"single.position_gain_per_s": single}
+            for gain in (50, 90) for single in (60, 80)]
+    notes = summarize(spec, rows)["notes"]
+    assert [n.split(": ", 1)[1].split(" does not", 1)[0] for n in notes] == ["master.position_gain_per_s"]
 
 
 def test_a_metric_the_same_in_every_run_says_so_instead_of_an_r2():

@@ -88,18 +88,27 @@ def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
                                       "effect": e.effect} for e in fit.effects],
                 },
             }
-        if len(done) > 1 and spec.parameters and _all_metrics_equal(done):
-            out["notes"].append(f"{case_label(key)}: its {len(done)} completed runs report the same value of every "
-                                f"metric: the parameters varied ({', '.join(spec.parameters)}) do not act on this "
-                                "case (a drive that does not read them?)")
+        for name in _inert(spec, done):
+            out["notes"].append(f"{case_label(key)}: {name} does not act on this case: runs that differ only in it "
+                                "report the same value of every metric (a drive that does not read it?)")
         out["cases"].append(case)
     return out
 
 
-def _all_metrics_equal(rows: Sequence[dict[str, Any]]) -> bool:
-    """Whether every ``GROUP.METRIC`` column holds one value (or none) over ``rows``."""
-    names = {name for row in rows for name in row if name in ALL_METRICS}
-    return all(len({repr(row.get(name)) for row in rows}) == 1 for name in names)
+def _inert(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """The varied parameters whose runs, among ``rows``, differ in no metric where they differ only in
+    that parameter (every such pair of runs reports the same value of every ``GROUP.METRIC``)."""
+    metrics = sorted({name for row in rows for name in row if name in ALL_METRICS})
+    inert = []
+    for name in spec.parameters:
+        others = [other for other in spec.parameters if other != name]
+        groups: dict[str, list[dict[str, Any]]] = {}
+        for row in rows:
+            groups.setdefault(repr([row.get(other) for other in others]), []).append(row)
+        compared = [g for g in groups.values() if len({repr(row.get(name)) for row in g}) > 1]
+        if compared and all(len({repr([row.get(m) for m in metrics]) for row in g}) == 1 for g in compared):
+            inert.append(name)
+    return inert
 
 
 def format_summary(summary: dict[str, Any]) -> str:
