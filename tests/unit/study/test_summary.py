@@ -17,7 +17,7 @@ def _row(drive: str, gain: float, error_um: float) -> dict:
 
 def test_a_case_whose_runs_do_not_differ_is_noted_and_one_that_does_is_not():
     rows = [_row("dual", 50, 3.0), _row("dual", 90, 2.5), _row("single", 50, 7.0), _row("single", 90, 7.0)]
-    notes = summarize(SPEC, rows)["notes"]
+    notes = [n for n in summarize(SPEC, rows)["notes"] if "does not act" in n]
     assert notes == ["reversal_disturbance / single: master.position_gain_per_s does not act on this case: runs "
                      "that differ only in it report the same value of every metric (a drive that does not read it?)"]
 
@@ -37,3 +37,9 @@ def test_a_metric_the_same_in_every_run_says_so_instead_of_an_r2():
     rows = [_row("dual", 50, 3.0), _row("dual", 90, 3.0), _row("dual", 70, 3.0)]
     text = format_summary(summarize(SPEC, rows))
     assert "main effects (low -> high, the metric is the same in every run): master.position_gain_per_s +0" in text
+
+
+def test_too_few_runs_for_main_effects_is_noted():
+    notes = summarize(SPEC, [_row("dual", 50, 3.0), _row("dual", 90, 2.5)])["notes"]
+    assert notes == ["reversal_disturbance / dual: tracking.max_abs_error_um: no main effects from 2 runs; they need "
+                     "at least 3 (one more than the fit's unknowns)"]

@@ -80,6 +80,10 @@ def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
                 out["notes"].append(f"{case_label(key)}: no completed run reports {metric}")
                 continue
             fit = main_effects({name: column(done, name) for name in numeric}, y)
+            varying = [name for name in numeric if np.unique(column(done, name)[np.isfinite(y)]).size > 1]
+            if fit is None and varying:
+                out["notes"].append(f"{case_label(key)}: {metric}: no main effects from {finite.size} runs; they "
+                                    f"need at least {len(varying) + 2} (one more than the fit's unknowns)")
             case["metrics"][metric] = {
                 **_stats(finite),
                 "effects": None if fit is None else {
