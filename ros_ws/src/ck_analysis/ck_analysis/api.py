@@ -80,7 +80,8 @@ class RunResult(RunOutcome):
     """What :func:`run` did (the fields of :class:`~ck_drive.runner.RunOutcome`: ``bag_path``,
     ``None`` when the bag was not kept; ``complete``; ``reason``; ``steps``, the complete steps
     recorded, of ``n_steps``; ``wall_s``; ``sim_s``, the simulated time of those steps;
-    ``real_time_factor``), and the analysis of what it recorded."""
+    ``before_first_step_s``; ``real_time_factor``, ``stepping_real_time_factor``), and the analysis
+    of what it recorded."""
 
     analysis: Analysis
 
@@ -148,7 +149,8 @@ def run(
         analysis = _analysis(read_bag(path), str(path) if bag is not None else "")
     steps = int(analysis.metrics["steps"])  # the complete steps the bag holds, also after a failure
     return RunResult(path if bag is not None else None, outcome.complete, outcome.reason, steps, outcome.n_steps,
-                     outcome.wall_s, steps * float(spec.params["control.period_s"]), analysis)
+                     outcome.wall_s, steps * float(spec.params["control.period_s"]), outcome.before_first_step_s,
+                     analysis)
 
 
 def design(

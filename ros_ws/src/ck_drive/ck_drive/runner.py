@@ -34,7 +34,7 @@ class RunOutcome:
     n_steps: int
     wall_s: float
     sim_s: float
-    before_first_step_s: float = 0.0
+    before_first_step_s: float
     """Of ``wall_s``, the time (s) before the first step was recorded: a ROS graph's discovery and
     start barrier, outside nodes included (to about 0.05 s); 0 for ``direct``."""
 
