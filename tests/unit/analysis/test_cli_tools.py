@@ -157,7 +157,7 @@ def test_an_unknown_scenario_to_print_is_one_error_line():
 
 
 @pytest.mark.parametrize(("args", "words"), [
-    (("run", "--foxglove", "abc"), ("ckdrive run", "--foxglove", "'abc'", "ckdrive run --help")),
+    (("run", "--foxglove=abc"), ("ckdrive run", "--foxglove", "'abc'", "ckdrive run --help")),
     (("bench", "--repeats", "two"), ("ckdrive bench", "--repeats", "'two'")),
     (("play",), ("ckdrive play", "bag")),
     (("warp",), ("'warp'", "choose from")),
