@@ -9,6 +9,7 @@ is left out and the reason goes into ``notes``. Only :class:`CkDriveError` subcl
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -129,6 +130,11 @@ class _Run:
         # The servo followed the programmed reference shifted by the temperature compensation, if on.
         self.followed_m = followed_reference_m(signals, params)
         self.servo_error_m = m.positioning_error_m(signals.scale_m, self.followed_m)
+
+    @functools.cached_property
+    def hold(self) -> _HoldWindows:
+        """The hold windows of the run's dwells (:func:`_hold_windows`), found once for the groups that use them."""
+        return _hold_windows(self)
 
     def required(self, signal: np.ndarray | None, what: str) -> np.ndarray:
         if signal is None:
@@ -442,7 +448,7 @@ def _hold_windows(run: _Run) -> _HoldWindows:
 def _positioning(run: _Run) -> dict[str, float]:
     """Positioning error at rest, contouring error in the cut, following error in traverses."""
     out: dict[str, float] = {}
-    hold = _hold_windows(run)
+    hold = run.hold
     if hold.windows:
         at_rest = np.concatenate([run.error_m[a:b] for a, b in hold.windows])
         out["at_rest_max_um"] = m.max_abs_error_um(at_rest)
@@ -465,7 +471,7 @@ def _positioning(run: _Run) -> dict[str, float]:
 def _hold(run: _Run) -> dict[str, float]:
     """Standstill of the scale in every dwell of the reference, after its in-position time."""
     deviations, spans, starts, tool = [], [], [], []
-    hold = _hold_windows(run)
+    hold = run.hold
     for begin, end in hold.windows:
         scale = run.s.scale_m[begin:end]
         deviations.append(st.hold_deviation_m(scale))
