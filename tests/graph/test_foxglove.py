@@ -124,6 +124,31 @@ def test_the_port_a_viewer_just_left_serves_the_next_run(tmp_path: Path) -> None
     assert f"foxglove: ws://127.0.0.1:{port}" in done.stdout
 
 
+async def drop(port: int, deadline_s: float = 60.0) -> None:
+    """Connect, take the server's first frames, and cut the connection with no WebSocket close (a
+    browser tab closed, a viewer killed)."""
+    give_up = time.monotonic() + deadline_s
+    while True:
+        try:
+            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL])
+            break
+        except OSError:
+            assert time.monotonic() < give_up, "the Foxglove server never came up"
+            await asyncio.sleep(0.1)
+    await ws.recv()
+    ws.transport.abort()
+
+
+def test_a_viewer_that_drops_its_connection_is_no_error_of_the_run(tmp_path: Path) -> None:
+    port = free_port()
+    with launched(tmp_path / "b.mcap", "step", extra=("--pace", "0.5", "--foxglove", str(port)),
+                  executor="direct") as launcher:
+        asyncio.run(drop(port))
+        _out, err = launcher.communicate(timeout=120)
+    assert launcher.returncode == 0, err
+    assert err == ""
+
+
 def test_play_serves_a_bag_to_foxglove(tmp_path: Path) -> None:
     bag = tmp_path / "step.mcap"
     made = subprocess.run([CKDRIVE, "run", "step", "--bag", str(bag), "--no-progress"], capture_output=True, text=True,

@@ -14,6 +14,7 @@ read-only here, a set request gets the values back unchanged.
 from __future__ import annotations
 
 import errno
+import logging
 import socket
 from collections.abc import Mapping
 
@@ -24,6 +25,25 @@ from ck_drive.bag_writer import MESSAGE_ENCODING, SCHEMA_ENCODING, message_defin
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
 SERVER_NAME = "ckdrive"
+
+
+VIEWER_POLLER_LOGGER = "foxglove.websocket.connected_client.poller"
+"""The SDK's logger of a client's connection (its Rust target ``foxglove::websocket::...``)."""
+VIEWER_LEFT = "without closing handshake"
+"""What the SDK's error says when a viewer's connection ends with no WebSocket close (a Foxglove tab
+closed, a viewer killed)."""
+
+
+class _ViewerLeftIsNoError(logging.Filter):
+    """A viewer that went away without closing is logged at INFO, not as an error of the run."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if VIEWER_LEFT in record.getMessage():
+            record.levelno, record.levelname = logging.INFO, "INFO"
+        return True
+
+
+logging.getLogger(VIEWER_POLLER_LOGGER).addFilter(_ViewerLeftIsNoError())
 
 
 class FoxgloveError(CkDriveError):
