@@ -162,6 +162,11 @@ def test_an_unknown_scenario_to_print_is_one_error_line():
     (("play",), ("ckdrive play", "bag")),
     (("warp",), ("'warp'", "choose from")),
     (("run", "step", "--bogus"), ("error: ckdrive run: unrecognized arguments: --bogus", "ckdrive run --help")),
+    (("run", "step", "--set", "carriage.mass_kg"), ("ckdrive run: argument --set: 'carriage.mass_kg'",
+                                                    "allowed form is NAME=VALUE")),
+    (("run", "step", "--set", "carriage.mass_kg="), ("argument --set: 'carriage.mass_kg='", "NAME=VALUE")),
+    (("design", "--set", "=3"), ("ckdrive design: argument --set: '=3'", "NAME=VALUE")),
+    (("strategies", "--set", "x"), ("ckdrive strategies: argument --set: 'x'", "NAME=VALUE")),
 ])
 def test_a_usage_error_is_one_line_with_exit_code_2(tmp_path: Path, args: tuple[str, ...], words: tuple[str, ...]):
     done = subprocess.run([CKDRIVE, *args], capture_output=True, text=True, timeout=60, cwd=tmp_path)

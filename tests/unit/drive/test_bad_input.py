@@ -112,7 +112,6 @@ CASES = [
      lambda d: ["--scenario-file", _gappy_table_scenario(d), "--set", f"run.scenario_file={d / 'other.json'}"],
      "contradicts"),
     ("nan as text", lambda d: ["--set", "carriage.mass_kg=nan"], "is text, not a number"),
-    ("--set without a value", lambda d: ["--set", "carriage.mass_kg="], "no value; allowed form is NAME=VALUE"),
     ("launch file with composed", lambda d: ["--executor", "composed", "--launch-file", _yaml(d, "<launch/>", "l.xml")],
      "with executor 'composed'; allowed: executor 'processes'"),
     ("--json into a missing folder", lambda d: ["--json", str(d / "missing" / "s.json")], "does not exist"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import math
 from typing import Any
 
@@ -9,6 +10,7 @@ import yaml
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from ck_analysis.cli import set_item
 from ck_contract import params
 from ck_contract.errors import ParameterError
 from ck_drive.run_spec import parse_set
@@ -92,12 +94,13 @@ def test_a_value_of_the_right_kind_is_accepted_or_refused_by_name(data: st.DataO
 @example("plant.substeps", "1" * 5000)
 @example("carriage.mass_kg", "[" * 3000)
 def test_set_text_is_accepted_or_refused_by_name(name: str, text: str) -> None:
+    item = f"{name}={text}"
     try:
-        overrides = parse_set([f"{name}={text}"])
-    except ParameterError as exc:
-        assert name in str(exc) or "NAME=VALUE" in str(exc), str(exc)
+        set_item(item)
+    except argparse.ArgumentTypeError as exc:  # the command line's usage error
+        assert not text.strip() and "NAME=VALUE" in str(exc), str(exc)
         return
-    outcome(name, overrides[name])
+    outcome(name, parse_set([item])[name])
 
 
 yaml_tokens = st.sampled_from([

@@ -53,9 +53,17 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"error: {self.prog}: {message} ({self.prog} --help lists what each option takes)\n")
 
 
+def set_item(item: str) -> str:
+    """A ``--set`` argument of the form NAME=VALUE, name and value not empty (else a usage error)."""
+    name, equals, value = item.partition("=")
+    if not equals or not name.strip() or not value.strip():
+        raise argparse.ArgumentTypeError(f"{item!r}; allowed form is NAME=VALUE")
+    return item
+
+
 def _add_param_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--params", metavar="FILE", help="ROS 2 parameter YAML over the CK61250 defaults")
-    p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],
+    p.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], type=set_item,
                    help="override one parameter (repeat for more)")
 
 
@@ -185,7 +193,7 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--scenarios", nargs="+", default=list(SCENARIO_NAMES), metavar="NAME", help="scenarios to run")
     sg.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
                     help="strategies to compare (default: fixed, adaptive, acceleration_aware, load_release)")
-    sg.add_argument("--set", metavar="NAME=VALUE", action="append", default=[],
+    sg.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], type=set_item,
                     help="override one parameter of every run (repeat for more)")
     sg.add_argument("--no-bags", action="store_true", help="keep no bags (each run is recorded in memory and analysed)")
     sg.add_argument("--workers", type=int, default=None, help="local pool size (default: the CPUs available)")

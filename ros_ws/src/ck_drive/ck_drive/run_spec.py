@@ -51,17 +51,13 @@ class RunSpec:
 
 
 def parse_set(items: list[str]) -> dict[str, Any]:
-    """``NAME=VALUE`` strings -> overrides (VALUE read as YAML with the ROS 2 number rules:
-    1e3, true, text)."""
+    """``NAME=VALUE`` strings (their form checked by the command line's parser) -> overrides
+    (VALUE read as YAML with the ROS 2 number rules: 1e3, true, text)."""
     import yaml
 
     out: dict[str, Any] = {}
     for item in items:
-        if "=" not in item:
-            raise ParameterError(f"--set {item!r}: allowed form is NAME=VALUE")
         name, text = item.split("=", 1)
-        if not text.strip():
-            raise ParameterError(f"--set {item!r}: no value; allowed form is NAME=VALUE")
         try:
             out[name.strip()] = params_mod.yaml_load(text)
         except (yaml.YAMLError, ValueError, RecursionError):  # a date or an int refused, or nesting too deep
