@@ -136,6 +136,8 @@ async def drop(port: int, deadline_s: float = 60.0) -> None:
             assert time.monotonic() < give_up, "the Foxglove server never came up"
             await asyncio.sleep(0.1)
     await ws.recv()
+    # A reset (linger 0), not a FIN: the server also fails to send to it.
+    ws.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
     ws.transport.abort()
 
 

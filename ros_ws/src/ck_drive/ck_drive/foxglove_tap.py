@@ -29,16 +29,16 @@ SERVER_NAME = "ckdrive"
 
 VIEWER_POLLER_LOGGER = "foxglove.websocket.connected_client.poller"
 """The SDK's logger of a client's connection (its Rust target ``foxglove::websocket::...``)."""
-VIEWER_LEFT = "without closing handshake"
-"""What the SDK's error says when a viewer's connection ends with no WebSocket close (a Foxglove tab
-closed, a viewer killed)."""
+VIEWER_LEFT = ("without closing handshake", "Connection reset by peer")
+"""What the SDK's errors say when a viewer's connection ends with no WebSocket close (a Foxglove tab
+closed, a viewer killed): on receiving, and on sending to it."""
 
 
 class _ViewerLeftIsNoError(logging.Filter):
     """A viewer that went away without closing is logged at INFO, not as an error of the run."""
 
     def filter(self, record: logging.LogRecord) -> bool:
-        if VIEWER_LEFT in record.getMessage():
+        if any(words in record.getMessage() for words in VIEWER_LEFT):
             record.levelno, record.levelname = logging.INFO, "INFO"
         return True
 
