@@ -9,7 +9,16 @@ import pytest
 
 from ck_analysis.design.disturbance import rejection_table
 from ck_analysis.design.loops import closed_loop, loop_transfer, spectral_radius
-from ck_analysis.design.margins import bandwidth_Hz, complementary, margins_control, margins_grid, peak_dB, response
+from ck_analysis.design.margins import (
+    bandwidth_Hz,
+    complementary,
+    gain_crossings_Hz,
+    margins_control,
+    margins_grid,
+    peak_dB,
+    response,
+    sensitivity_peak,
+)
 from ck_analysis.design.tuning import TuningTargets, check_targets
 from ck_contract.params import load
 
@@ -131,3 +140,37 @@ def test_the_paper_row_of_the_position_margin_says_when_the_kp_is_not_the_tuned_
     assert _position_margin_note(target, params).startswith("the tuner's target")
     assert _position_margin_note(51.2, params) == (f"off the tuner's {target:g}° target: "
                                                    "master.position_gain_per_s = 80 is not the Kp solved for it")
+
+
+@pytest.mark.parametrize("gain", [0.2, 0.5, 1.5])
+def test_sensitivity_peak_and_crossing_of_a_discrete_integrator_are_its_closed_forms(gain: float) -> None:
+    """L = a / (z - 1): |1 + L|² = 1 - a + a² / (2 (1 - cos θ)) is least at the Nyquist frequency,
+    (1 - a/2)², and |L| = 1 where 2 sin(θ/2) = a."""
+    import control
+
+    dt = 1e-3
+    ms_dB, ms_Hz = sensitivity_peak(control.tf([gain], [1.0, -1.0], dt))
+    nyquist = 0.4999 / dt  # the grid's last point
+    theta = 2 * np.pi * nyquist * dt
+    assert ms_dB == pytest.approx(-10 * np.log10(1 - gain + gain**2 / (2 * (1 - np.cos(theta)))), abs=1e-9)
+    assert ms_Hz == pytest.approx(nyquist)
+    (crossing,) = gain_crossings_Hz(control.tf([gain], [1.0, -1.0], dt))
+    assert crossing == pytest.approx(2 * np.arcsin(gain / 2) / (2 * np.pi * dt), rel=1e-9)
+
+
+def test_the_design_reports_every_crossing_and_the_sensitivity_peak_of_every_break(params) -> None:
+    """Where |L| crosses 0 dB more than once, the phase margin is read at one crossing; the
+    sensitivity peak bounds the Nyquist curve's distance from -1 whichever it is: it is never
+    below what the phase margin at each crossing gives (|1 + L| = 2 sin(|PM|/2) there)."""
+    from ck_analysis.design.margins import phase_margin_deg
+    from ck_analysis.design.report import _loops
+
+    for name, m in _loops(params).items():
+        loop = loop_transfer({**params, "control.drive": "single_pid"} if name == "baseline" else params, name)
+        crossings = m["gain_crossings_Hz"]
+        assert all(abs(abs(response(loop, np.array([f]))[0]) - 1) < 1e-6 for f in crossings), name
+        if np.isfinite(m["crossover_Hz"]):
+            assert min(abs(f - m["crossover_Hz"]) for f in crossings) < 1e-6 * m["crossover_Hz"], name
+        for f in crossings:
+            pm = phase_margin_deg(np.degrees(np.angle(response(loop, np.array([f]))[0])))
+            assert m["sensitivity_peak_dB"] >= -20 * np.log10(2 * np.sin(np.radians(abs(pm)) / 2)) - 0.01, (name, f)

@@ -74,19 +74,27 @@ def phase_margin_deg(phase_deg: float | np.ndarray) -> float | np.ndarray:
     return np.remainder(phase_deg, 360.0) - 180.0
 
 
-def margins_grid(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
-    """Margins by a dense frequency-grid search refined with Brent's method."""
+def gain_crossings_Hz(loop: control.LTI, points: int = GRID_POINTS) -> list[float]:
+    """Every frequency (Hz, ascending) where ``|L|`` crosses 1 in (0, Nyquist): a dense grid
+    search refined with Brent's method."""
     f = grid_Hz(loop, points)
     values = response(loop, f)
 
     def magnitude_minus_one(x: float) -> float:
         return float(abs(response(loop, np.array([x]))[0]) - 1.0)
 
+    return [brentq(magnitude_minus_one, f[i], f[i + 1]) for i in np.flatnonzero(np.diff(np.sign(np.abs(values) - 1.0)))]
+
+
+def margins_grid(loop: control.LTI, points: int = GRID_POINTS) -> Margins:
+    """Margins by a dense frequency-grid search refined with Brent's method."""
+    f = grid_Hz(loop, points)
+    values = response(loop, f)
+
     def imaginary(x: float) -> float:
         return float(response(loop, np.array([x]))[0].imag)
 
-    crossings = [brentq(magnitude_minus_one, f[i], f[i + 1])
-                 for i in np.flatnonzero(np.diff(np.sign(np.abs(values) - 1.0)))]
+    crossings = gain_crossings_Hz(loop, points)
     phase_crossings = [brentq(imaginary, f[i], f[i + 1])
                        for i in np.flatnonzero(np.diff(np.sign(values.imag)))
                        if values[i].real < 0.0]
@@ -130,6 +138,17 @@ def peak_dB(closed: control.LTI, from_Hz: float, points: int = GRID_POINTS) -> t
     mag = np.abs(response(closed, np.concatenate(([f[0]], f[f >= from_Hz]))))
     i = int(np.argmax(mag[1:]))
     return float(20.0 * np.log10(mag[1 + i] / mag[0])), float(f[f >= from_Hz][i])
+
+
+def sensitivity_peak(loop: control.LTI, points: int = GRID_POINTS) -> tuple[float, float]:
+    """Peak of the sensitivity ``|S| = 1/|1 + L|`` over (0, Nyquist) in dB, and where (Hz), on the
+    grid of :func:`grid_Hz`: ``1/Ms`` is the shortest distance of the Nyquist curve from -1, a
+    margin that holds whichever crossing of a loop with several the phase margin is read at
+    (Ms ≤ 2, 6 dB, is the usual robustness bound)."""
+    f = grid_Hz(loop, points)
+    distance = np.abs(1.0 + response(loop, f))
+    i = int(np.argmin(distance))
+    return float(-20.0 * np.log10(distance[i])), float(f[i])
 
 
 def complementary(loop: control.LTI) -> control.LTI:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -14,7 +15,7 @@ import numpy as np
 from ck_analysis.design.disturbance import UM_PER_KN, compliance_m_per_N
 from ck_analysis.design.identify import Identification
 from ck_analysis.design.loops import loop_transfer
-from ck_analysis.design.margins import Margins, grid_Hz, response
+from ck_analysis.design.margins import Margins, gain_crossings_Hz, grid_Hz, phase_margin_deg, response
 
 Params = Mapping[str, float | int | str | bool]
 LOOP_TITLES = {
@@ -59,14 +60,20 @@ def loop_bode(p: Params, loop: str, margins: Margins, path: Path) -> None:
     ph.axhline(-180.0, color="k", lw=0.8)
     if not np.isfinite(margins.crossover_Hz):
         mag.plot([], [], " ", label="no 0 dB crossing: no phase margin")
+    # The margin is read at one gain crossover (the smallest |PM|); the others are marked too.
+    others = [(fc, float(phase_margin_deg(np.degrees(np.angle(response(sys, np.array([fc]))[0])))))
+              for fc in gain_crossings_Hz(sys) if not math.isclose(fc, margins.crossover_Hz, rel_tol=1e-6)]
     for ax in (mag, ph):
         if np.isfinite(margins.crossover_Hz):
             ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
                        label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
+        for fc, pm in others:
+            ax.axvline(fc, color="tab:gray", ls="--", lw=0.8, label=f"also 0 dB at {fc:.1f} Hz, PM {pm:.1f}°")
         if np.isfinite(margins.phase_crossover_Hz):
             ax.axvline(margins.phase_crossover_Hz, color="tab:red", ls=":",
                        label=f"-180° at {margins.phase_crossover_Hz:.1f} Hz, GM {margins.gain_margin_dB:.1f} dB")
-    mag.legend(loc="lower left", fontsize=8)
+    mag.legend(loc="lower left", fontsize=8, title="PM = 180° + ∠L, wrapped to ±180°" if others else None,
+               title_fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -21,7 +21,16 @@ from ck_analysis.design.disturbance import rejection_table
 from ck_analysis.design.gear_strength import strength_check
 from ck_analysis.design.identify import cross_check
 from ck_analysis.design.loops import LOOP_BREAKS, closed_loop, loop_transfer, spectral_radius
-from ck_analysis.design.margins import Margins, bandwidth_Hz, complementary, margins_control, margins_grid, peak_dB
+from ck_analysis.design.margins import (
+    Margins,
+    bandwidth_Hz,
+    complementary,
+    gain_crossings_Hz,
+    margins_control,
+    margins_grid,
+    peak_dB,
+    sensitivity_peak,
+)
 from ck_analysis.design.setpoint_filter import (
     BAND_STOP_DAMPING,
     BAND_STOP_DEPTH,
@@ -53,6 +62,9 @@ DEFINITIONS = {
     "margins": "upper gain margin = smallest 1/|L| above 0 dB at a -180° crossing; phase margin = "
                "180° + ∠L at the |L| = 1 crossing with the smallest |PM|; discrete loops at control.period_s",
     "bandwidth": "first frequency where the closed loop L/(1+L) falls 3 dB below its low-frequency value",
+    "sensitivity_peak": "Ms = largest 1/|1+L| in dB, and where: 1/Ms is the Nyquist curve's shortest distance "
+                        "from -1, whichever gain crossing the phase margin is read at",
+    "gain_crossings": "every frequency where |L| crosses 1 (the phase margin is read at one of them)",
     "force_loop_bandwidth": "of the force feedback loop L/(1+L) broken at the slave mesh-force measurement; "
                             "the command response with the preload feedforward is listed apart",
     "force_loop_peak_above_target": "largest |T|/|T(0)| of that loop at and above the tuner's force bandwidth "
@@ -93,7 +105,10 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
     for name in LOOP_BREAKS:
         loop = loop_transfer(single if name == "baseline" else p, name)
         margins = margins_grid(loop)
+        ms_dB, ms_Hz = sensitivity_peak(loop)
         out[name] = {**dataclasses.asdict(margins), "bandwidth_Hz": bandwidth_Hz(complementary(loop)),
+                     "sensitivity_peak_dB": ms_dB, "sensitivity_peak_Hz": ms_Hz,
+                     "gain_crossings_Hz": gain_crossings_Hz(loop),
                      "python_control": dataclasses.asdict(margins_control(loop))}
     return out
 
@@ -363,10 +378,13 @@ def format_design(result: Mapping[str, Any]) -> str:
     for row in sf["mesh_table"]:
         lines.append(f"    {row['harmonic']} x f_m = {row['frequency_Hz']:6.2f} Hz, nearest mode "
                      f"{row['nearest_mode_Hz']:.1f} Hz (x{row['ratio']:.1f})")
-    lines += ["", "Loops (margins: GM dB / PM deg at crossover Hz; closed-loop bandwidth Hz)"]
+    lines += ["", "Loops (margins: GM dB / PM deg at crossover Hz; closed-loop bandwidth Hz; sensitivity peak Ms "
+                  "dB at Hz; how many times |L| crosses 0 dB)"]
     for name, m in result["loops"].items():
         lines.append(f"  {name:<9} GM {_f(m['gain_margin_dB'], '6.1f')}  PM {_f(m['phase_margin_deg'], '6.1f')} at "
-                     f"{_f(m['crossover_Hz'], '6.1f')} Hz  bandwidth {_f(m['bandwidth_Hz'], '6.1f')}")
+                     f"{_f(m['crossover_Hz'], '6.1f')} Hz  bandwidth {_f(m['bandwidth_Hz'], '6.1f')}  "
+                     f"Ms {_f(m['sensitivity_peak_dB'], '5.1f')} at {_f(m['sensitivity_peak_Hz'], '6.1f')} Hz  "
+                     f"{len(m['gain_crossings_Hz'])} x 0 dB")
     peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
                  f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
