@@ -24,6 +24,7 @@ from ck_analysis import standstill as st
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
 from ck_analysis.metric_names import METRIC_NAMES
 from ck_analysis.parameter_changes import Change, describe, read_changes
+from ck_analysis.png import save_figure
 from ck_analysis.signals import (
     OPTIONAL_TOPICS,
     RunSignals,
@@ -750,14 +751,4 @@ def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any]
     bag = read_bag(path_or_bagdata) if isinstance(path_or_bagdata, (str, Path)) else path_or_bagdata
     drawn = figures(bag, result)
     stem = Path(Path(str(result.get("bag") or "run")).name.removesuffix(".part")).stem  # x.mcap.part: x
-    out_dir = Path(plots_dir)
-    paths = []
-    try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for name, fig in drawn:
-            path = out_dir / f"{stem}_{name}.png"
-            fig.savefig(path, dpi=120)
-            paths.append(path)
-    except OSError as exc:
-        raise CkDriveError(f"cannot write plots into {str(out_dir)!r}: {exc}") from None
-    return paths
+    return [save_figure(fig, Path(plots_dir) / f"{stem}_{name}.png") for name, fig in drawn]

@@ -92,7 +92,8 @@ def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> li
     force, kN) and ``compare_preload.png`` (measured and commanded preload, kN), every run overlaid."""
     from matplotlib.figure import Figure
 
-    from ck_analysis.figures import FIGURE_SIZE_IN, draw_accuracy_band, save_figure
+    from ck_analysis.figures import FIGURE_SIZE_IN, draw_accuracy_band
+    from ck_analysis.png import save_figure
 
     def axis(title: str, ylabel: str) -> tuple[Figure, Any]:
         fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")

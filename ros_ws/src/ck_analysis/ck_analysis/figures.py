@@ -21,22 +21,11 @@ from ck_analysis import metrics as m
 from ck_analysis.analyze import ACCURACY_BAND_M, write_plots
 from ck_analysis.bag import BagData
 from ck_analysis.budget import PARTS, SOURCES, ErrorBudget
-from ck_contract.errors import BagError
+from ck_analysis.png import save_figure
 
 FIGURE_SIZE_IN = (9.0, 4.0)
-DPI = 120
 LIMIT_MARGIN_FRACTION = 0.1
 """Space left above and below the data of a fitted axis, as a fraction of the data's range."""
-
-
-def save_figure(fig: Figure, path: Path) -> Path:
-    """Write ``fig`` as PNG at ``path`` (its folder created); BagError naming it when it cannot."""
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=DPI)
-    except OSError as exc:
-        raise BagError(f"cannot write figure {str(path)!r}: {exc}; allowed: a writable folder") from None
-    return path
 
 
 def fit_limits(values: np.ndarray, margin_fraction: float = LIMIT_MARGIN_FRACTION) -> tuple[float, float] | None:

@@ -6,16 +6,15 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from ck_analysis.design.disturbance import UM_PER_KN, compliance_m_per_N
 from ck_analysis.design.identify import Identification
 from ck_analysis.design.loops import loop_transfer
 from ck_analysis.design.margins import Margins, gain_crossings_Hz, grid_Hz, phase_margin_deg, response
+from ck_analysis.png import save_figure
 
 Params = Mapping[str, float | int | str | bool]
 LOOP_TITLES = {
@@ -31,8 +30,9 @@ LOOP_TITLES = {
 """Title of the Bode plot of each loop break (:data:`ck_analysis.design.loops.LOOP_BREAKS`)."""
 
 
-def _bode_axes(title: str) -> tuple[plt.Figure, tuple[plt.Axes, plt.Axes]]:
-    fig, (mag, ph) = plt.subplots(2, 1, sharex=True, figsize=(8, 6))
+def _bode_axes(title: str) -> tuple[Figure, tuple[Axes, Axes]]:
+    fig = Figure(figsize=(8, 6))
+    mag, ph = fig.subplots(2, 1, sharex=True)
     fig.suptitle(title)
     mag.set_ylabel("|L| (dB)")
     ph.set_ylabel("∠L (deg)")
@@ -68,20 +68,22 @@ def loop_bode(p: Params, loop: str, margins: Margins, path: Path) -> None:
             ax.axvline(margins.crossover_Hz, color="tab:green", ls="--",
                        label=f"crossover {margins.crossover_Hz:.1f} Hz, PM {margins.phase_margin_deg:.1f}°")
         for fc, pm in others:
-            ax.axvline(fc, color="tab:gray", ls="--", lw=0.8, label=f"also 0 dB at {fc:.1f} Hz, PM {pm:.1f}°")
+            distance = 2 * math.sin(math.radians(abs(pm)) / 2)  # |1 + L| where |L| = 1
+            ax.axvline(fc, color="tab:gray", ls="--", lw=0.8,
+                       label=f"also 0 dB at {fc:.1f} Hz, PM {pm:.1f}° (|1+L| = {distance:.2f})")
         if np.isfinite(margins.phase_crossover_Hz):
             ax.axvline(margins.phase_crossover_Hz, color="tab:red", ls=":",
                        label=f"-180° at {margins.phase_crossover_Hz:.1f} Hz, GM {margins.gain_margin_dB:.1f} dB")
     mag.legend(loc="lower left", fontsize=8, title="PM = 180° + ∠L, wrapped to ±180°" if others else None,
                title_fontsize=8)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def disturbance_bode(p: Params, path: Path) -> None:
     """Compliance |x / F| of a carriage force with and without the DOB compensation."""
     f = np.geomspace(0.1, 0.4999 / float(p["control.period_s"]), 800)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.subplots()
     for dob, label in ((False, "without DOB compensation"), (True, "with DOB compensation")):
         ax.loglog(f, np.abs(compliance_m_per_N(p, f, dob)) * UM_PER_KN, label=label)
     ax.set_title("Carriage force to position error")
@@ -89,8 +91,7 @@ def disturbance_bode(p: Params, path: Path) -> None:
     ax.set_ylabel("|e / F| (µm/kN)")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def identification_bode(ident: Identification, path: Path) -> None:
@@ -101,5 +102,4 @@ def identification_bode(ident: Identification, path: Path) -> None:
         ph.semilogx(ident.freqs_Hz, np.degrees(np.angle(values)), style, ms=3)
     mag.axhline(0.0, color="k", lw=0.8)
     mag.legend(fontsize=8)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)

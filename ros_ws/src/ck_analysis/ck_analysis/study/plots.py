@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from ck_analysis.figures import save_figure
+from ck_analysis.png import save_figure
 from ck_analysis.study.spec import StudySpec
 from ck_analysis.study.summary import case_label, case_of, cases, column, numeric_parameters
 

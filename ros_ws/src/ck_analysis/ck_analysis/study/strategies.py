@@ -26,7 +26,7 @@ from typing import Any
 
 import yaml
 
-from ck_analysis.figures import save_figure
+from ck_analysis.png import save_figure
 from ck_analysis.study import table
 from ck_analysis.study.runner import StudyResult, run_study
 from ck_analysis.study.spec import STRATEGY, StudySpec, parse_spec, plan
