@@ -100,3 +100,26 @@ def test_the_forces_figure_shows_a_slave_and_a_preload_only_for_the_dual_drive(t
     assert labels[0] == "master mesh force" and labels[-2:] == ["cutting force", "DOB estimate"]
     slave = ["slave mesh force", "measured preload (magnitude)", "commanded preload (magnitude)"]
     assert (labels[1:-2] == slave) if preload_traces else (labels[1:-2] == [])
+
+
+def test_the_error_figure_draws_the_servo_error_the_metrics_read(tmp_path: Path):
+    """With the temperature compensation on, the servo followed the programmed reference plus the
+    compensation: the error figure's servo trace is the scale against that, as
+    ``following_error_peak_um`` reads it, not against the programmed reference."""
+    from ck_analysis.analyze import analyze_bag, figures
+    from ck_analysis.signals import followed_reference_m, plotted_signals, run_params
+
+    bag = tmp_path / "warm.mcap"
+    warm = {"master.thermal_compensation": True, "thermal.initial_temperature_C": 25.0,
+            "thermal.reference_position_m": -1.0, "master.thermal_reference_position_m": -1.0}
+    ckdrive.run("step", overrides=warm, bag=bag)
+    data = read_bag(bag)
+    result = analyze_bag(bag)
+    servo = next(line for line in dict(figures(data, result))["error"].axes[0].get_lines()
+                 if line.get_label().startswith("servo error"))
+    s = plotted_signals(data)
+    followed = followed_reference_m(s, run_params(data))
+    assert np.max(np.abs(followed - s.reference_m)) > 10e-6  # the compensation is tens of µm here
+    assert np.array_equal(servo.get_ydata(), (s.scale_m - followed) * 1e6)
+    assert np.max(np.abs(servo.get_ydata())) == pytest.approx(result["tracking"]["servo_max_abs_error_um"], rel=1e-9)
+    assert "thermal compensation" in servo.get_label()

@@ -700,22 +700,29 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
     drawn: list[tuple[str, Figure]] = []
 
     def figure() -> tuple[Figure, Any]:
-        fig = Figure(figsize=(9, 4), layout="constrained")
+        fig = Figure(figsize=(9, 4.6), layout="constrained")
         return fig, fig.add_subplot()
 
     fig, ax = figure()
     ax.plot(s.time_s, s.reference_m * 1e3, label="reference")
     ax.plot(s.time_s, tool_m * 1e3, "--", label="tool position")
     ax.set(xlabel="time (s)", ylabel="position (mm)", title=f"Position, {title}")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")  # beside the data, never over it
     drawn.append(("position", fig))
 
     fig, ax = figure()
     tracking = result.get("tracking", {})
-    ax.plot(s.time_s, m.positioning_error_m(tool_m, s.reference_m) * m.UM_PER_M,
-            label=f"tool error (max {tracking.get('max_abs_error_um', math.nan):.1f} µm, "
-                  f"RMS {tracking.get('rms_error_um', math.nan):.1f} µm)")
-    ax.plot(s.time_s, m.positioning_error_m(s.scale_m, s.reference_m) * m.UM_PER_M, lw=0.8, label="servo error (scale)")
+    measured = ("max_abs_error_um", "rms_error_um")
+    tool_label = "tool error (tool - programmed reference)"
+    if all(isinstance(tracking.get(name), float | int) for name in measured):
+        tool_label += f": max {tracking['max_abs_error_um']:.1f} µm, RMS {tracking['rms_error_um']:.1f} µm"
+    ax.plot(s.time_s, m.positioning_error_m(tool_m, s.reference_m) * m.UM_PER_M, label=tool_label)
+    params = run_params(bag)
+    compensated = bool(params.get("master.thermal_compensation", False))
+    # As the metrics read it: against the reference the servo followed (thermal compensation included).
+    ax.plot(s.time_s, m.positioning_error_m(s.scale_m, followed_reference_m(s, params)) * m.UM_PER_M, lw=0.8,
+            label="servo error (scale - followed reference: programmed + thermal compensation)" if compensated
+            else "servo error (scale - reference)")
     band_um = ACCURACY_BAND_M * m.UM_PER_M
     for level in (-band_um, band_um):
         ax.axhline(level, color="k", ls=":", lw=1)
@@ -724,7 +731,7 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
         ax.axvspan(_number(disturbance, "disturbance", "start_s"), _number(disturbance, "disturbance", "end_s"),
                    color="r", alpha=0.1, label="disturbance")
     ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Positioning error, ±{band_um:g} µm band, {title}")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")  # beside the data, never over it
     drawn.append(("error", fig))
 
     fig, ax = figure()
@@ -741,7 +748,7 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
         if force is not None:
             ax.plot(s.time_s, force * m.KN_PER_N, label=label)
     ax.set(xlabel="time (s)", ylabel="force on the carriage, +x (kN)", title=f"Forces, {title}")
-    ax.legend()
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")  # beside the data, never over it
     drawn.append(("forces", fig))
     return drawn
 
