@@ -16,7 +16,7 @@ from ck_contract.errors import ParameterError, ScenarioError
 
 
 def fake_results() -> dict:
-    """Two drives on accuracy_10s and step, a sensitivity study, a budget; values chosen by hand."""
+    """Two drives on accuracy_10s and step_ideal, a sensitivity study, a budget; values chosen by hand."""
     runs = {
         "accuracy_10s_dual": {"scenario": "accuracy_10s", "drive": "dual", "complete": True, "sim_s": 10.0,
                               "wall_s": 3.0, "analysis": {"tracking": {"max_abs_error_um": 15.0,
@@ -24,9 +24,9 @@ def fake_results() -> dict:
                               "budget": {f"{s}_share_pct": 20.0 for s in SOURCES}},
         "accuracy_10s_single": {"scenario": "accuracy_10s", "drive": "single", "complete": True,
                                 "analysis": {"tracking": {"max_abs_error_um": 60.0}, "notes": []}},
-        "step_dual": {"scenario": "step", "drive": "dual", "complete": True,
+        "step_ideal_dual": {"scenario": "step_ideal", "drive": "dual", "complete": True,
                       "analysis": {"tracking": {"settling_time_ms": 10.0, "overshoot_pct": 20.0}, "notes": []}},
-        "step_single": {"scenario": "step", "drive": "single", "complete": False, "reason": "tripped",
+        "step_ideal_single": {"scenario": "step_ideal", "drive": "single", "complete": False, "reason": "tripped",
                         "analysis": {"tracking": {"overshoot_pct": 50.0},
                                      "notes": ["tracking: undefined for this recording, left out: settling_time_ms"]}},
     }
@@ -62,7 +62,10 @@ def test_value_rows_say_how_ours_stands_against_the_paper():
     assert by_quantity(table6, "RMS positioning error, 10 s cycle")["difference"].startswith("Agrees with the paper")
     assert by_quantity(table6, "ISO 230-2 accuracy A")["difference"].startswith("Not in this report")
     table3 = records(tables, "Table 3")
-    assert by_quantity(table3, "settling time, step")["difference"].startswith("2 times the paper's value.")
+    assert by_quantity(table3, "settling time, ideal step (step_ideal)")["difference"].startswith(
+        "2 times the paper's value.")
+    # the interpolated step has no paper number beside it: the paper's step is an ideal one
+    assert by_quantity(table3, "overshoot, step through the interpolator")["paper"] is None
     assert by_quantity(table3, "max tracking error, sine")["paper_text"] == "≤ 15"
 
 
@@ -72,9 +75,16 @@ def test_table_7_compares_both_drives_in_the_same_scenario():
     assert (error["ours_single"], error["ours_dual"], error["ours_ratio"], error["paper_ratio"]) == (60.0, 15.0, 4.0,
                                                                                                       3.0)
     assert "The paper's baseline is 3 times its dual drive, ours 4 times." in error["difference"]
-    settling = by_quantity(rows, "settling time, step")
+    settling = by_quantity(rows, "settling time, ideal step (step_ideal)")
     assert settling["ours_single"] is None and "Not computed for one of the drives" in settling["difference"]
     assert by_quantity(rows, "max reversal error")["difference"].startswith("Not in this report")
+
+
+def test_table_7_says_there_is_no_ratio_when_the_baseline_is_zero():
+    results = fake_results()
+    results["runs"]["step_ideal_single"]["analysis"]["tracking"]["overshoot_pct"] = 0.0
+    overshoot = by_quantity(records(rep.build_tables(results), "Table 7"), "overshoot, ideal step (step_ideal)")
+    assert overshoot["difference"].startswith("Our baseline's value is 0, the dual drive's 20 %: there is no ratio.")
 
 
 @pytest.mark.parametrize(("paper", "ours", "bound", "said"), [
@@ -100,7 +110,7 @@ def test_report_text_holds_every_table_the_runs_and_their_notes():
     assert "![figures/error_shares.png](figures/error_shares.png)" in text
     assert text.index("error_shares.png") < text.index("## Where we differ")  # shown with Table 1
     assert "## All other figures" in text and "figures/other.png" in text
-    assert "| step_single | step | single | no |" in text and "tripped; tracking: undefined" in text
+    assert "| step_ideal_single | step_ideal | single | no |" in text and "tripped; tracking: undefined" in text
     assert "\\|x_tool − x_ref\\|" in text  # a bar inside a cell is escaped
 
 

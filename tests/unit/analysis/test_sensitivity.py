@@ -22,7 +22,8 @@ def test_plan_scales_each_source_alone_and_ends_with_ideal_mechanics():
                              "vibration_0", "control_only"}
     assert variants["thermal_0.5"].overrides == {"thermal.temperature_rise_K": 2.5}
     assert variants["geometric_0"].overrides == {"rack.pitch_error_amplitude_m": 0.0,
-                                                 "rack.cumulative_pitch_error_m_per_m": 0.0}
+                                                 "rack.cumulative_pitch_error_m_per_m": 0.0,
+                                                 "scale.accuracy_grade_m": 0.0, "scale.interpolation_error_m": 0.0}
     stiffness = float(nominal["carriage.structure_stiffness_N_per_m"])
     assert variants["elastic_0.5"].overrides == {"carriage.structure_stiffness_N_per_m": 2 * stiffness}
     assert variants["elastic_0"].overrides == {"carriage.structure_stiffness_N_per_m": sens.RIGID_STRUCTURE_N_PER_M}

@@ -166,6 +166,7 @@ class _Run:
 def _tracking(run: _Run) -> dict[str, float]:
     out = {
         "max_abs_error_um": m.max_abs_error_um(run.error_m),
+        "max_abs_error_at_s": float(run.t[np.argmax(np.abs(run.error_m))]),
         "rms_error_um": m.rms_error_um(run.error_m),
         "servo_max_abs_error_um": m.max_abs_error_um(run.servo_error_m),
         "servo_rms_error_um": m.rms_error_um(run.servo_error_m),

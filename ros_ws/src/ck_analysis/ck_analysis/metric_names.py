@@ -10,7 +10,8 @@ from __future__ import annotations
 import difflib
 
 METRIC_NAMES: dict[str, tuple[str, ...]] = {
-    "tracking": ("max_abs_error_um", "rms_error_um", "servo_max_abs_error_um", "servo_rms_error_um", "peak_force_kN",
+    "tracking": ("max_abs_error_um", "max_abs_error_at_s", "rms_error_um", "servo_max_abs_error_um",
+                 "servo_rms_error_um", "peak_force_kN",
                  "steady_state_error_um", "overshoot_pct", "settling_time_ms", "in_position_time_ms", "thd_pct",
                  "thd_n_pct"),
     "reversal": ("reversals", "max_error_um", "mean_error_um", "three_sigma_um", "lost_motion_max_um",

@@ -166,6 +166,8 @@ def comparison_table(title: str, definitions: str, rows: Sequence[Comparison], r
             said = "Not computed for one of the drives (the runs' notes say why)."
         elif ratio is None:
             said = "Our dual drive's value is 0: there is no ratio."
+        elif single == 0.0:
+            said = f"Our baseline's value is 0, the dual drive's {_quantity(dual, row.unit)}: there is no ratio."
         elif paper_ratio is None:
             said = f"The paper gives no pair of numbers; our baseline is {fmt(ratio)} times the dual drive."
         else:
@@ -186,8 +188,10 @@ SHARE_WHY = {
                "set by the distance from the scale zero x0 and the rise ΔT, not by the drive.",
     "control": "In the sensitivity this is the whole error of the drive with ideal mechanics (the control error "
                "cannot be switched off), so it also holds what the loop makes of friction and the cut.",
-    "geometric": "The position loop closes on the linear scale, so the rack pitch error only disturbs the force "
-                 "path and the loop rejects it; a loop closed on the motor encoder would carry it one to one.",
+    "geometric": "The rack's pitch errors and the scale's own error (its grade and interpolation error), in the "
+                 "sensitivity run and the budget alike. The position loop follows the scale, so the scale's error "
+                 "reaches the tool one to one, while the rack's pitch error only disturbs the force path and the "
+                 "loop rejects it (a loop closed on the motor encoder would carry it one to one).",
     "elastic": "Measured as the change when the structure is made rigid. The scale does not see the tool-side "
                "deflection −F_cut / k_structure, so it enters the positioning error one to one while the cut "
                "lasts; Δmax misses it when the largest error falls outside the cut.",
@@ -230,18 +234,22 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
                 paper_text="≤ 15", bound=True),
             Row("RMS error, sine", "µm", None, r("sine_dual", "tracking", "rms_error_um"),
                 "Mean not removed; the paper's number is lost with its table."),
-            Row("overshoot, step", "%", 57.0, r("step_dual", "tracking", "overshoot_pct"),
-                "The paper credits its 57 % to a deliberately high gain; ours is the tuned loop's response to the "
-                "0.1 mm step through the jerk-limited interpolator, on the tool position (the ideal step, "
-                "step_ideal, overshoots about 11 %)."),
-            Row("settling time, step", "ms", 5.0, r("step_dual", "tracking", "settling_time_ms"),
-                "Into ±2 % of the step (2 µm) for good, counted from the end of the 86 ms interpolated move (a CNC "
-                "does not command an ideal step), as a drive's positioning-completion time is: 0 means the tool "
-                "is inside the band from the command's arrival on. The paper states no band; step_ideal's "
-                "settling_time_ms is the ideal step's."),
-            Row("in-position time, step", "ms", None, r("step_dual", "tracking", "in_position_time_ms"),
-                "From the end of the commanded move until the tool stays within the 10 µm CNC in-position window "
-                "of the target (docs/metrics.md)."),
+            Row("overshoot, ideal step (step_ideal)", "%", 57.0, r("step_ideal_dual", "tracking", "overshoot_pct"),
+                "The paper's step is an ideal one, as step_ideal is; the paper credits its 57 % to a deliberately "
+                "high gain, ours is the tuned loop's, on the tool position."),
+            Row("settling time, ideal step (step_ideal)", "ms", 5.0, r("step_ideal_dual", "tracking",
+                "settling_time_ms"), "Into ±2 % of the step (2 µm) for good, from the step; the paper states "
+                "no band."),
+            Row("overshoot, step through the interpolator", "%", None, r("step_dual", "tracking", "overshoot_pct"),
+                "The same 0.1 mm step as a CNC commands it, through the jerk-limited interpolator (86 ms) with "
+                "feed-forward; the paper has no such run, so no number of its stands beside it."),
+            Row("settling time, step through the interpolator", "ms", None, r("step_dual", "tracking",
+                "settling_time_ms"), "Into ±2 % of the step for good, counted from the end of the commanded move, "
+                "as a drive's positioning-completion time is: 0 means the tool is inside the band from the "
+                "command's arrival on."),
+            Row("in-position time, step through the interpolator", "ms", None, r("step_dual", "tracking",
+                "in_position_time_ms"), "From the end of the commanded move until the tool stays within the 10 µm "
+                "CNC in-position window of the target (docs/metrics.md)."),
             Row("THD of the error, sine", "%", 88.0, r("sine_dual", "tracking", "thd_pct"),
                 "Harmonics 2-10 of the reference frequency only; mesh-frequency ripple, the paper's stated cause, "
                 "is not a harmonic of the reference and is counted in THD+N (next row)."),
@@ -284,13 +292,16 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
         ], ("reversal_disturbance_dual_position", "reversal_disturbance_dual_forces")),
         ("Table 6: accuracy prediction (accuracy_10s; iso230_2)", "docs/metrics.md § tracking, § iso230_2", [
             Row("max positioning error, 10 s cycle", "µm", 17.0, r("accuracy_10s_dual", "tracking",
-                "max_abs_error_um"), "Includes the thermal growth, which the scale carries one to one, and the "
-                "tool-side elastic deflection, which the scale does not see (Table 1)."),
+                "max_abs_error_um"), "The largest |x_tool − x_ref| anywhere in the cycle (when: "
+                "tracking.max_abs_error_at_s): the thermal growth there, which the scale carries one to one, plus "
+                "the control error of that instant; the tool-side elastic deflection adds only while the cut is "
+                "on. The paper's Table 7 gives 15 µm for its dual drive's max positioning error."),
             Row("RMS positioning error, 10 s cycle", "µm", 6.0, r("accuracy_10s_dual", "tracking", "rms_error_um"),
                 "Mean not removed, so a thermal offset counts in full; the paper's limit is 8 µm."),
             Row("positioning error at rest, 10 s cycle", "µm", 15.0, r("accuracy_10s_dual", "positioning",
                 "at_rest_max_um"), "At each programmed stop after the in-position time (docs/metrics.md § "
-                "positioning): the paper's full-stroke accuracy is of this kind."),
+                "positioning), against the specification's full-stroke accuracy (better than ±15 µm), an "
+                "error of this kind.", paper_text="≤ 15 (spec)", bound=True),
             Row("contouring error during the cut, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
                 "cut_max_um"), "max |e| while feeding under the 50 kN cut."),
             Row("following error in the rapid, 10 s cycle", "µm", None, r("accuracy_10s_dual", "positioning",
@@ -317,20 +328,24 @@ def _tables_3_to_6() -> list[tuple[str, str, list[Row], tuple[str, ...]]]:
 TABLE7 = (
     Comparison("max positioning error, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "tracking", "max_abs_error_um",
                "Both drives carry the same thermal growth (the scale grows with the bed) and the same tool-side "
-               "elastic deflection, which add to both."),
-    Comparison("positioning error at rest, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
-               "at_rest_max_um", "At the programmed stops after the in-position time: the paper's 45 / 15 µm are "
-               "errors of this kind."),
-    Comparison("contouring error during the cut, 10 s cycle", "µm", 45.0, 15.0, "accuracy_10s", "positioning",
-               "cut_max_um", "max |e| while feeding under the 50 kN cut."),
-    Comparison("settling time, step", "ms", 25.0, 5.0, "step", "tracking", "settling_time_ms",
-               "Into ±2 % (2 µm) of the 0.1 mm step, from the end of the jerk-limited interpolator's 86 ms move, "
-               "measured the same way on both drives; left out where the tool has not come to rest (it moves "
-               "more than the band over the window's last 10 %)."),
-    Comparison("in-position time, step", "ms", 25.0, 5.0, "step", "tracking", "in_position_time_ms",
-               "From the end of the commanded move until the tool stays within the 10 µm in-position window of "
-               "the target; the paper's settling band is not stated, so its numbers stand beside both of ours."),
-    Comparison("overshoot, step", "%", None, None, "step", "tracking", "overshoot_pct",
+               "elastic deflection, which add to both. The paper's Table 6 gives 17 µm for its dual drive's max "
+               "error of the same cycle."),
+    Comparison("positioning error at rest, 10 s cycle", "µm", None, None, "accuracy_10s", "positioning",
+               "at_rest_max_um", "At the programmed stops after the in-position time; the paper's 45 / 15 µm are "
+               "its max positioning error (first row), it gives none at rest."),
+    Comparison("contouring error during the cut, 10 s cycle", "µm", None, None, "accuracy_10s", "positioning",
+               "cut_max_um", "max |e| while feeding under the 50 kN cut; the paper gives none."),
+    Comparison("settling time, ideal step (step_ideal)", "ms", 25.0, 5.0, "step_ideal", "tracking",
+               "settling_time_ms", "Into ±2 % (2 µm) of the 0.1 mm ideal step, as the paper applies it, measured "
+               "the same way on both drives; left out where the tool has not come to rest (it moves more than the "
+               "band over the window's last 10 %). The paper states no band."),
+    Comparison("settling time, step through the interpolator", "ms", None, None, "step", "tracking",
+               "settling_time_ms", "From the end of the jerk-limited interpolator's 86 ms move, as a drive's "
+               "positioning-completion time; the paper has no such run."),
+    Comparison("in-position time, step through the interpolator", "ms", None, None, "step", "tracking",
+               "in_position_time_ms", "From the end of the commanded move until the tool stays within the 10 µm "
+               "in-position window of the target."),
+    Comparison("overshoot, ideal step (step_ideal)", "%", None, None, "step_ideal", "tracking", "overshoot_pct",
                "The paper reports overshoot and limit cycles for the baseline without numbers."),
     Comparison("max error during the cut", "µm", None, None, "reversal_disturbance", "disturbance", "max_error_um",
                "50 kN during 5-7 s; the single drive has neither preload nor disturbance observer."),

@@ -6,7 +6,8 @@ value (level 1) down to absent (level 0), every other parameter unchanged:
 
 - thermal: ``thermal.temperature_rise_K`` × level;
 - geometric: both rack pitch errors (``rack.pitch_error_amplitude_m``,
-  ``rack.cumulative_pitch_error_m_per_m``) × level;
+  ``rack.cumulative_pitch_error_m_per_m``) and the linear scale's own errors (``scale.accuracy_grade_m``,
+  ``scale.interpolation_error_m``) × level: what the error budget's geometric part holds;
 - elastic: the structure's compliance × level (``carriage.structure_stiffness_N_per_m`` / level,
   at level 0 the largest stiffness the schema allows);
 - vibration: the time-varying mesh stiffness, on (the nominal model) or off
@@ -46,6 +47,10 @@ SCALED_LEVELS = (0.0, 0.5)
 RIGID_STRUCTURE_N_PER_M = float(params_mod.SCHEMA["carriage.structure_stiffness_N_per_m"].hi or math.inf)
 """Stiffness standing for a rigid structure: the schema's upper bound (N/m)."""
 ABSENT_MESH_MODEL = "mean"
+GEOMETRIC_PARAMETERS = ("rack.pitch_error_amplitude_m", "rack.cumulative_pitch_error_m_per_m",
+                        "scale.accuracy_grade_m", "scale.interpolation_error_m")
+"""The geometric source: the rack's pitch errors and the scale's grade and interpolation error, the
+error budget's geometric part (:mod:`ck_analysis.budget`)."""
 
 
 @dataclass(frozen=True)
@@ -75,8 +80,7 @@ def source_overrides(source: str, level: float, nominal: Params) -> dict[str, An
     if source == "thermal":
         return {"thermal.temperature_rise_K": level * float(nominal["thermal.temperature_rise_K"])}
     if source == "geometric":
-        return {name: level * float(nominal[name])
-                for name in ("rack.pitch_error_amplitude_m", "rack.cumulative_pitch_error_m_per_m")}
+        return {name: level * float(nominal[name]) for name in GEOMETRIC_PARAMETERS}
     if source == "elastic":
         stiffness = float(nominal["carriage.structure_stiffness_N_per_m"])
         return {"carriage.structure_stiffness_N_per_m":
