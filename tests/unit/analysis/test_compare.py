@@ -65,6 +65,22 @@ def test_two_runs_compared_with_overlaid_figures(tmp_path: Path):
     assert drawn[0].slave_mesh_force_N is not None and drawn[0].preload_command_N is not None
     assert drawn[1].slave_mesh_force_N is None and drawn[1].preload_command_N is None
     assert drawn[1].master_mesh_force_N is not None
+    # the runs differ in their drive alone, and the comparison says so
+    assert comparison["parameters"] == {"control.drive": ["dual", "single"]}
+
+
+def test_the_parameters_that_differ_are_listed_with_each_runs_value(tmp_path: Path):
+    bags = [tmp_path / "off.mcap", tmp_path / "on.mcap"]
+    for bag, on in zip(bags, (False, True), strict=True):
+        ckdrive.run("step", overrides={"master.thermal_compensation": on, "carriage.mass_kg": 9000.0 + on},
+                    bag=bag, check=True)
+    comparison = ckdrive.compare(bags)
+    assert comparison["parameters"] == {"carriage.mass_kg": [9000.0, 9001.0],
+                                        "master.thermal_compensation": [False, True]}
+    text = format_comparison(comparison)
+    assert "parameters that differ" in text
+    assert next(line for line in text.splitlines() if "master.thermal_compensation" in line).split() == [
+        "master.thermal_compensation", "False", "True"]
 
 
 def test_one_bag_is_refused():

@@ -5,7 +5,8 @@ analysis that is a group of numbers (``tracking``, ``protection``, ``pacing`` â€
 numeric metric, named ``group.metric``, so a group the analysis gains later is compared with no
 change here.
 A row's ``differences`` are each run's value minus the first run's (``None`` where either lacks
-the metric). The figures overlay, for every run, the positioning error, the mesh forces and the
+the metric). The parameters whose values differ between the runs are listed beside them (every
+other parameter is the same in all). The figures overlay, for every run, the positioning error, the mesh forces and the
 measured and commanded preload against time.
 """
 
@@ -20,7 +21,7 @@ from ck_analysis import metrics as m
 from ck_analysis.analyze import analyze_data
 from ck_analysis.bag import read_bag
 from ck_analysis.schema import versioned
-from ck_analysis.signals import RunSignals, plotted_signals
+from ck_analysis.signals import RunSignals, plotted_signals, run_params
 from ck_contract.errors import BagError, ParameterError
 from ck_contract.text_table import text_table
 
@@ -48,9 +49,19 @@ def _difference(value: float | None, first: float | None) -> float | None:
     return None if value is None or first is None else value - first
 
 
-def compare_results(results: Sequence[Mapping[str, Any]], labels: Sequence[str]) -> dict[str, Any]:
-    """The comparison of analysis ``results`` (first = reference): runs, and per metric the
-    values and the differences from the first run, metrics in the order they first appear."""
+def differing_parameters(parameters: Sequence[Mapping[str, Any]]) -> dict[str, list[Any]]:
+    """Name -> each run's value, of every parameter whose value is not the same in all runs
+    (``None`` where a run has no such parameter), names sorted."""
+    names = sorted({name for values in parameters for name in values})
+    return {name: [values.get(name) for values in parameters] for name in names
+            if len({repr(values.get(name)) for values in parameters}) > 1}
+
+
+def compare_results(results: Sequence[Mapping[str, Any]], labels: Sequence[str],
+                    parameters: Sequence[Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The comparison of analysis ``results`` (first = reference): runs, per metric the values and
+    the differences from the first run (metrics in the order they first appear), and, given each
+    run's ``parameters``, those that differ (:func:`differing_parameters`)."""
     per_run = [metric_rows(r) for r in results]
     names = list(dict.fromkeys(name for rows in per_run for name in rows))
     metrics: dict[str, dict[str, list[float | None]]] = {}
@@ -63,6 +74,7 @@ def compare_results(results: Sequence[Mapping[str, Any]], labels: Sequence[str])
     return versioned({
         "runs": [{"label": label, **{key: r.get(key) for key in IDENTITY}, "notes": list(r.get("notes", []))}
                  for label, r in zip(labels, results, strict=True)],
+        "parameters": differing_parameters(parameters) if parameters is not None else {},
         "metrics": metrics,
         "notes": notes,
     })
@@ -81,6 +93,13 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
     lines = [f"run {n + 1}: {run['label']} = {run['bag']} ({run['scenario']}, {run['drive']} drive, "
              f"{run['steps']} steps{'' if run['complete'] else ', INCOMPLETE'})"
              for n, run in enumerate(comparison["runs"])]
+    differing = comparison.get("parameters", {})
+    if differing:
+        lines.append("parameters that differ (every other is the same in all runs):")
+        lines += text_table(["parameter", *labels], [[name, *map(str, values)] for name, values in differing.items()],
+                            left_columns=1)
+    elif "parameters" in comparison:
+        lines.append("parameters: the same in all runs")
     lines.append("Î”: the run's value minus run 1's.")
     lines += text_table(header, rows, left_columns=1)
     lines += [f"note: {note}" for note in comparison.get("notes", [])]
@@ -136,7 +155,8 @@ def compare_bags(paths: Sequence[str | Path], plots_dir: str | Path | None = Non
         raise ParameterError(f"compare needs two or more bags; got {len(paths)}")
     labels = labels_of(paths)
     bags = [read_bag(p) for p in paths]
-    comparison = compare_results([analyze_data(bag, str(p)) for bag, p in zip(bags, paths, strict=True)], labels)
+    comparison = compare_results([analyze_data(bag, str(p)) for bag, p in zip(bags, paths, strict=True)], labels,
+                                 [run_params(bag) for bag in bags])
     if plots_dir is not None:
         signals = {label: plotted_signals(bag) for label, bag in zip(labels, bags, strict=True)}
         empty = [label for label, s in signals.items() if s.steps == 0]
