@@ -123,3 +123,13 @@ def test_the_error_figure_draws_the_servo_error_the_metrics_read(tmp_path: Path)
     assert np.array_equal(servo.get_ydata(), (s.scale_m - followed) * 1e6)
     assert np.max(np.abs(servo.get_ydata())) == pytest.approx(result["tracking"]["servo_max_abs_error_um"], rel=1e-9)
     assert "thermal compensation" in servo.get_label()
+
+
+def test_an_rms_torque_above_the_rated_one_is_noted(tmp_path: Path):
+    normal = ckdrive.run("step", bag=tmp_path / "a.mcap")
+    assert not any("rms torque" in note for note in normal.metrics["notes"])
+    weak = ckdrive.run("step", overrides={"motor.rated_torque_Nm": 1.0}, bag=tmp_path / "b.mcap")
+    rms_Nm = weak.analysis.metric("drive_cost.master_rms_torque_Nm")
+    assert rms_Nm > 1.0
+    (note,) = [n for n in weak.metrics["notes"] if "master motor's rms torque" in n]
+    assert f"{rms_Nm:.3g} Nm" in note and "rated 1 Nm" in note

@@ -400,6 +400,14 @@ def _drive_cost(run: _Run) -> dict[str, float]:
         out[f"{name}_copper_J"] = energy
         out[f"{name}_copper_mean_W"] = energy / duration_s
         out[f"{name}_rms_torque_Nm"] = float(np.sqrt(np.mean(torque * torque)))
+        rated_Nm = float(run.params["motor.rated_torque_Nm"])
+        if out[f"{name}_rms_torque_Nm"] > rated_Nm:
+            run.notes.append(
+                f"drive_cost: the {name} motor's rms torque over the run, {out[f'{name}_rms_torque_Nm']:.3g} Nm, is "
+                f"{out[f'{name}_rms_torque_Nm'] / rated_Nm:.2g} times its rated {rated_Nm:g} Nm "
+                "(motor.rated_torque_Nm, what it holds continuously): this duty, repeated without pause, "
+                "overheats it; over a run shorter than the winding's thermal time constant (minutes) it is a "
+                "peak the motor may carry")
         if force is not None:
             out[f"{name}_tooth_cycles_eq"] = dc.equivalent_tooth_cycles(
                 force, run.s.carriage_velocity_m_s, period_s, diameter_m)
