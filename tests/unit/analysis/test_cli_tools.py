@@ -201,3 +201,16 @@ def test_foxglove_without_a_port_leaves_the_scenario_or_bag_that_follows(argv, p
 
     args = _parser().parse_args(_foxglove_port_given(argv))
     assert getattr(args, positional[0]) == positional[1] and args.foxglove == port
+
+
+@pytest.mark.parametrize(("args", "words"), [
+    (("--sections", "executors", "--rates", "abc"), ("--rates 'abc'", "comma-separated integers")),
+    (("--sections", "study", "--study-runs", "0"), ("--study-runs 0", "an integer >= 1")),
+    (("--sections", "study", "--study-workers", "0"), ("--study-workers 0", "an integer >= 1")),
+])
+def test_a_bad_bench_option_is_refused_before_anything_is_measured(tmp_path: Path, args: tuple[str, ...],
+                                                                   words: tuple[str, ...]):
+    done = subprocess.run([CKDRIVE, "bench", *args, "--json", str(tmp_path / "b.json")], capture_output=True,
+                          text=True, timeout=60, cwd=tmp_path)
+    one_error_line(done, *words)
+    assert done.stdout == "" and list(tmp_path.iterdir()) == []

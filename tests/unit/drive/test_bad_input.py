@@ -118,6 +118,7 @@ CASES = [
     ("--json at a folder", lambda d: ["--json", str(d)], "is a folder"),
     ("more steps than the limit", lambda d: ["iso230_2", "--set", "control.period_s=1e-5"], "--max-steps"),
     ("more steps than --max-steps", lambda d: ["step", "--max-steps", "100"], "limit of 100"),
+    ("negative --max-steps", lambda d: ["step", "--max-steps", "-5"], "--max-steps -5; allowed: an integer >= 1"),
 ]
 
 

@@ -448,10 +448,18 @@ def _cmd_bench(a: argparse.Namespace) -> int:
         raise CkDriveError(f"--messaging-steps {a.messaging_steps}; allowed: an integer above {WARM_UP_STEPS}")
     if a.repeats < 1:
         raise CkDriveError(f"--repeats {a.repeats}; allowed: an integer >= 1")
+    try:
+        rates_Hz = [int(r) for r in a.rates.split(",")]
+    except ValueError:
+        raise CkDriveError(f"--rates {a.rates!r}; allowed: comma-separated integers (Hz)") from None
+    if "study" in sections and a.study_runs < 1:
+        raise CkDriveError(f"--study-runs {a.study_runs}; allowed: an integer >= 1")
+    if "study" in sections and a.study_workers is not None and a.study_workers < 1:
+        raise CkDriveError(f"--study-workers {a.study_workers}; allowed: an integer >= 1")
     result = {}
     if "executors" in sections:
         result = run_bench(
-            rates_Hz=[] if a.paced_only else [int(r) for r in a.rates.split(",")], repeats=a.repeats,
+            rates_Hz=[] if a.paced_only else rates_Hz, repeats=a.repeats,
             duration_s=a.duration, executors=a.executors.split(","), show_progress=not a.no_progress,
             realtime_priorities=priorities,
         )

@@ -174,7 +174,10 @@ def check_one_scenario(scenario: str | None, scenario_file: str | os.PathLike[st
 
 
 def check_step_count(n: int, duration_s: float, period_s: float, max_steps: int) -> None:
-    """Refuse a run of more than ``max_steps`` steps, saying how many it would take."""
+    """Refuse a limit ``max_steps`` below 1, and a run of more than ``max_steps`` steps, saying how
+    many it would take."""
+    if isinstance(max_steps, bool) or not isinstance(max_steps, int) or max_steps < 1:
+        raise ParameterError(f"--max-steps {max_steps!r}; allowed: an integer >= 1")
     if n > max_steps:
         raise ParameterError(
             f"the run takes {n} steps ({duration_s:g} s at control.period_s = {period_s:g} s), more than the "
