@@ -167,7 +167,13 @@ def _run_choice(name: str, argument: str | None, sources: Mapping[str, Mapping[s
 
 
 def check_one_scenario(scenario: str | None, scenario_file: str | os.PathLike[str] | None) -> None:
-    """Refuse a scenario name given with a scenario file (which names its scenario itself)."""
+    """Refuse a scenario that is not a name, and a scenario name given with a scenario file (which
+    names its scenario itself)."""
+    if scenario is not None and not isinstance(scenario, str):
+        from ck_contract.scenarios import SCENARIO_NAMES
+
+        raise ParameterError(f"scenario {scenario!r}; allowed: a built-in scenario's name "
+                             f"({', '.join(SCENARIO_NAMES)}) or None (the default, or the scenario file's)")
     if scenario is not None and scenario_file:
         raise ParameterError(f"scenario {scenario!r} with scenario file {str(scenario_file)!r}; allowed: one of the "
                              "two (the file names its scenario)")
