@@ -279,5 +279,5 @@ def test_the_api_runs_a_scenario_file_and_refuses_a_name_beside_it(tmp_path: Pat
     assert result.complete and result.steps == 50
     with pytest.raises(ckdrive.ParameterError, match="scenario 'sine' with scenario file"):
         ckdrive.run("sine", scenario_file=path)
-    with pytest.raises(ckdrive.ParameterError, match="^scenario 5; allowed: a built-in scenario's name"):
+    with pytest.raises(ckdrive.ParameterError, match=r"^scenario 5; allowed: a built-in scenario's name"):
         ckdrive.run(5)
