@@ -84,3 +84,18 @@ def test_a_step_a_topic_did_not_record_is_nan(bag: Path):
     assert np.isnan(table.columns[column][100:]).all()
     other = "plant/joint_states/carriage/position_m"
     assert np.array_equal(table.columns[other], full.columns[other])
+
+
+def test_a_parquet_export_carries_the_runs_parameters_and_status(bag: Path, tmp_path: Path):
+    """The exported file says what run it is: the bag's metadata records, each as JSON."""
+    import json
+
+    import yaml
+
+    data = read_bag(bag)
+    written = bag_table(data).write(tmp_path / "t.parquet", "parquet")
+    metadata = {k.decode(): json.loads(v) for k, v in pq.read_schema(written).metadata.items()
+                if not k.startswith(b"ARROW")}
+    assert metadata["ckdrive"] == data.metadata["ckdrive"] and metadata["run_status"]["complete"] == "true"
+    params = yaml.safe_load(metadata["ckdrive"]["params_yaml"])
+    assert params["/**"]["ros__parameters"]["run"]["scenario"] == "step"

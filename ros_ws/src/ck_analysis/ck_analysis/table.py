@@ -12,10 +12,16 @@ fills (the error sources carry positions only) gives no column.
 Rows are the union of every selected topic's steps (``k = stamp_ns // period_ns``), in order;
 the first two columns are ``step`` and ``time_s`` (``k * period_s``). A value a topic did not
 record at a step (a run cut short) is NaN.
+
+The bag's metadata records (``ckdrive``: parameters, scenario, executor, version, the run's wall
+clock start; ``run_status``) go along: a Parquet file holds each as a schema metadata entry, its
+name the record's and its value the record as JSON (CSV has no place for them).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,9 +56,11 @@ FORMATS = ("csv", "parquet")
 
 @dataclass(frozen=True)
 class Table:
-    """Columns of equal length by name (``step`` int64, every other float64); see the module doc."""
+    """Columns of equal length by name (``step`` int64, every other float64), and the bag's
+    metadata records (record name -> key -> value); see the module doc."""
 
     columns: dict[str, np.ndarray]
+    metadata: dict[str, dict[str, str]] = dataclasses.field(default_factory=dict)
 
     @property
     def rows(self) -> int:
@@ -60,10 +68,12 @@ class Table:
         return int(self.columns[STEP].size)
 
     def to_arrow(self):  # -> pyarrow.Table
-        """The table as a ``pyarrow.Table`` (``.to_pandas()`` on it needs pandas)."""
+        """The table as a ``pyarrow.Table`` (``.to_pandas()`` on it needs pandas), each metadata
+        record a schema metadata entry (its JSON)."""
         import pyarrow as pa
 
-        return pa.table(self.columns)
+        return pa.table(self.columns, metadata={name: json.dumps(record, sort_keys=True)
+                                                for name, record in self.metadata.items()})
 
     def write(self, path: str | Path, fmt: str) -> Path:
         """Write the table as ``csv`` (comma-separated, header row, NaN as an empty cell) or
@@ -168,4 +178,4 @@ def bag_table(bag: BagData, topics: Sequence[str] | None = None) -> Table:
             full = np.full(all_steps.size, np.nan)
             full[rows] = column
             columns[name] = full
-    return Table(columns)
+    return Table(columns, {name: dict(record) for name, record in bag.metadata.items()})
