@@ -123,6 +123,10 @@ def test_the_error_figure_draws_the_servo_error_the_metrics_read(tmp_path: Path)
     assert np.array_equal(servo.get_ydata(), (s.scale_m - followed) * 1e6)
     assert np.max(np.abs(servo.get_ydata())) == pytest.approx(result["tracking"]["servo_max_abs_error_um"], rel=1e-9)
     assert "thermal compensation" in servo.get_label()
+    analysis = ckdrive.analyze(bag)  # the API gives the same followed reference and servo error
+    assert np.array_equal(analysis.followed_reference_m, followed)
+    assert np.max(np.abs(analysis.servo_error_m)) * 1e6 == pytest.approx(
+        result["tracking"]["servo_max_abs_error_um"], rel=1e-12)
 
 
 def test_an_rms_torque_above_the_rated_one_is_noted(tmp_path: Path):

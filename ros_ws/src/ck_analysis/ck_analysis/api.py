@@ -25,7 +25,7 @@ import numpy as np
 from ck_analysis import metrics as m
 from ck_analysis.analyze import analyze_data, format_summary, write_plots
 from ck_analysis.bag import BagData, read_bag
-from ck_analysis.signals import RunSignals, extract_signals, run_params
+from ck_analysis.signals import RunSignals, extract_signals, followed_reference_m, run_params
 from ck_analysis.table import Table, bag_table, check_export_path
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
 from ck_drive.runner import RunOutcome
@@ -61,6 +61,18 @@ class Analysis:
         """Tool position minus reference at every step (m): the error every tracking metric uses."""
         s = self.signals
         return m.positioning_error_m(m.tool_position_m(s.carriage_m, s.elastic_m), s.reference_m)
+
+    @property
+    def followed_reference_m(self) -> np.ndarray:
+        """The reference the servo followed at every step (m): the programmed one, plus the
+        temperature compensation when ``master.thermal_compensation`` is on."""
+        return followed_reference_m(self.signals, run_params(self.bag))
+
+    @property
+    def servo_error_m(self) -> np.ndarray:
+        """Scale reading minus the followed reference at every step (m): the servo error the
+        ``servo_*`` and protection metrics use."""
+        return m.positioning_error_m(self.signals.scale_m, self.followed_reference_m)
 
     def table(self, topics: Sequence[str] | None = None) -> Table:
         """Every recorded value, one row per step, units in the column names (:mod:`ck_analysis.table`)."""
