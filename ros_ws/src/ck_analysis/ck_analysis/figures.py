@@ -111,25 +111,27 @@ def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> 
 
 
 def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: Path) -> Path:
-    """ISO 230-2 per target: mean deviation ↑ and ↓ with ±2 s bars (µm) for each drive.
+    """ISO 230-2 per target: mean deviation ↑ and ↓ with ±2 s bars (µm), one panel per drive, each
+    on its own scale (one drive's deviations can be a hundred times another's).
 
     ``tables`` maps a label to its per-target rows (``iso230_2_targets`` of the analysis, m).
     """
-    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
-    ax = fig.add_subplot()
-    ends_um: list[np.ndarray] = []
-    for label, rows in tables.items():
+    fig = Figure(figsize=(FIGURE_SIZE_IN[0], 0.8 + 2.4 * max(len(tables), 1)), layout="constrained")
+    axes = fig.subplots(max(len(tables), 1), 1, sharex=True, squeeze=False)[:, 0]
+    fig.suptitle("ISO 230-2 positioning deviations per target (dotted: ±15 µm)")
+    for ax, (label, rows) in zip(axes, tables.items(), strict=False):
         target_m = np.array([row["target_m"] for row in rows])
+        ends_um: list[np.ndarray] = []
         for direction, marker in (("up", "^"), ("down", "v")):
             mean = np.array([row[f"mean_{direction}_m"] for row in rows]) * m.UM_PER_M
             spread = 2.0 * np.array([row[f"std_{direction}_m"] for row in rows]) * m.UM_PER_M
-            ax.errorbar(target_m, mean, yerr=spread, marker=marker, capsize=3, lw=0.9, label=f"{label}, {direction}")
+            ax.errorbar(target_m, mean, yerr=spread, marker=marker, capsize=3, lw=0.9, label=direction)
             ends_um += [mean - spread, mean + spread]
-    draw_accuracy_band(ax)
-    limits = fit_limits(np.concatenate(ends_um)) if ends_um else None
-    if limits is not None:
-        ax.set_ylim(*limits)  # the data's extent: the ±15 µm band shows only where the data reaches it
-    ax.set(xlabel="target position (m)", ylabel="mean deviation x̄ (µm), bars ±2 s",
-           title="ISO 230-2 positioning deviations per target (dotted: ±15 µm)")
-    ax.legend(fontsize="small")
+        draw_accuracy_band(ax)
+        limits = fit_limits(np.concatenate(ends_um)) if ends_um else None
+        if limits is not None:
+            ax.set_ylim(*limits)  # the data's extent: the ±15 µm band shows only where the data reaches it
+        ax.set(ylabel="x̄ (µm), ±2 s", title=label)
+        ax.legend(fontsize="small", loc="upper right")
+    axes[-1].set_xlabel("target position (m)")
     return save_figure(fig, path)
