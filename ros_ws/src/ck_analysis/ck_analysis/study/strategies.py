@@ -151,8 +151,14 @@ def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]:
     return sorted(front, key=lambda i: points[i])
 
 
+LOG_AXIS_SPAN = 10.0
+"""The wear axis is logarithmic when its values span more than this factor: then a labelled decade
+lies inside it."""
+
+
 def _pareto_plot(rows: Sequence[dict[str, Any]], scenario: str, cost: str, path: Path) -> Path | None:
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
 
     done = [r for r in rows if r["scenario"] == scenario and r.get("complete")]
     x = [_value(r, COPPER) if cost == "copper" else _wear(r) for r in done]
@@ -168,15 +174,16 @@ def _pareto_plot(rows: Sequence[dict[str, Any]], scenario: str, cost: str, path:
         names.setdefault(point, []).append(done[i]["strategy"])  # strategies that ran alike share a point
     fig = Figure(figsize=(6.0, 4.2), layout="constrained")
     ax = fig.add_subplot()
-    for n, ((px, py), strategies) in enumerate(names.items()):
-        ax.plot(px, py, "o", ms=7)
-        ax.annotate(", ".join(strategies), (px, py), textcoords="offset points", xytext=(6, 4 if n % 2 else -12),
-                    fontsize=8)  # alternate sides: neighbours' labels do not overprint
+    for n, ((px, py), strategies) in enumerate(names.items()):  # named in the legend: labels beside points collide
+        # a marker of its own, each smaller than the one before: points that nearly coincide all show
+        ax.plot(px, py, "osD^v<>"[n % 7], ms=max(10.0 - 1.5 * n, 4.0), label=", ".join(strategies))
     front = pareto_front(points)
     ax.plot([points[i][0] for i in front], [points[i][1] for i in front], "k--o", lw=1, ms=12, mfc="none",
             label="Pareto front")
-    if cost == "wear" and min(p[0] for p in points) > 0.0:
+    low, high = min(p[0] for p in points), max(p[0] for p in points)
+    if cost == "wear" and low > 0.0 and high / low > LOG_AXIS_SPAN:
         ax.set_xscale("log")  # the F^6.6 of the damage sum spreads the strategies over decades
+        ax.xaxis.set_minor_formatter(NullFormatter())  # labelled decades only: minor labels overprint
     ax.set_xlabel("copper energy of both motors (J)" if cost == "copper"
                   else "tooth wear of the more worn pinion (equivalent cycles at 25 kN)")
     ax.set_ylabel(error_label)
