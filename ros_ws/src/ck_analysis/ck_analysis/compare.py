@@ -6,8 +6,8 @@ numeric metric, named ``group.metric``, so a group the analysis gains later is c
 change here.
 A row's ``differences`` are each run's value minus the first run's (``None`` where either lacks
 the metric). The parameters whose values differ between the runs are listed beside them (every
-other parameter is the same in all). The figures overlay, for every run, the positioning error, the mesh forces and the
-measured and commanded preload against time.
+other parameter is the same in all). The figures overlay, for every run, the positioning error,
+the mesh forces and the measured and commanded preload against time.
 """
 
 from __future__ import annotations
