@@ -34,5 +34,5 @@ def test_a_misspelt_metric_gets_the_closest_names():
     assert unknown_metric("tracking.rms_error_um") is None
     assert unknown_metric("tracking.max_abs_eror_um") == (
         "no metric 'tracking.max_abs_eror_um'; closest: tracking.max_abs_error_um, tracking.servo_max_abs_error_um, "
-        "tracking.rms_error_um")
+        "tracking.max_abs_error_at_s")
     assert unknown_metric("hold.nothing_like_it") == "no metric 'hold.nothing_like_it'"
