@@ -28,18 +28,23 @@ WANTED = 20  # messages to receive before disconnecting
 RUN_TOPICS = frozenset({resolved(spec.name) for spec in t.TOPICS} | {resolved(pacing.PACING_TOPIC)})
 
 
+async def connect(port: int, give_up: float) -> websockets.ClientConnection:
+    """A client connection to the server on ``port``, tried until it comes up or ``give_up``
+    (monotonic s) passes."""
+    while True:
+        try:
+            return await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL])
+        except OSError:
+            assert time.monotonic() < give_up, "the Foxglove server never came up"
+            await asyncio.sleep(0.1)
+
+
 async def watch(port: int, topic: str, expected: frozenset[str] = RUN_TOPICS,
                 deadline_s: float = 60.0) -> tuple[dict[str, dict], list[tuple[int, bytes]]]:
     """Connect, wait for the advertisement of every ``expected`` topic, subscribe to ``topic``,
     receive WANTED messages."""
     give_up = time.monotonic() + deadline_s
-    while True:
-        try:
-            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL])
-            break
-        except OSError:
-            assert time.monotonic() < give_up, "the Foxglove server never came up"
-            await asyncio.sleep(0.1)
+    ws = await connect(port, give_up)
     channels: dict[str, dict] = {}
     received: list[tuple[int, bytes]] = []
     subscribed = False
@@ -127,14 +132,7 @@ def test_the_port_a_viewer_just_left_serves_the_next_run(tmp_path: Path) -> None
 async def drop(port: int, deadline_s: float = 60.0) -> None:
     """Connect, take the server's first frames, and cut the connection with no WebSocket close (a
     browser tab closed, a viewer killed)."""
-    give_up = time.monotonic() + deadline_s
-    while True:
-        try:
-            ws = await websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL])
-            break
-        except OSError:
-            assert time.monotonic() < give_up, "the Foxglove server never came up"
-            await asyncio.sleep(0.1)
+    ws = await connect(port, time.monotonic() + deadline_s)
     await ws.recv()
     # A reset (linger 0), not a FIN: the server also fails to send to it.
     ws.transport.get_extra_info("socket").setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))
