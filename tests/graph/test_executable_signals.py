@@ -22,21 +22,30 @@ WAIT_S = 4.0
 """How long a node waits at the start barrier (alone, it waits there until stopped) before the signal."""
 
 
-def _start(executable: str, lease: DomainLease, cwd: Path, *ros_args: str) -> subprocess.Popen[str]:
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _start(executable: str, lease: DomainLease, cwd: Path, *ros_args: str,
+           sigint_ignored: bool = False) -> subprocess.Popen[str]:
+    """``sigint_ignored``: started as ``exe &`` in a script starts it, SIGINT ignored (Python then
+    installs no KeyboardInterrupt handler; rclpy's own handler still shuts the context down)."""
     return subprocess.Popen(
         [str(BIN / executable), "--ros-args", "--params-file", str(default_params_path()), "-r", "__ns:=/ck",
          "-p", "run.scenario:=step", *ros_args],
         env={**os.environ, **lease.env()}, cwd=cwd, stdin=subprocess.DEVNULL,
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_ignore_sigint if sigint_ignored else None)
 
 
-@pytest.mark.parametrize(("sig", "code", "said"), [(signal.SIGINT, 130, "interrupted (SIGINT)"),
-                                                   (signal.SIGTERM, 143, "stopped (SIGTERM)")])
+@pytest.mark.parametrize(("sig", "code", "said", "sigint_ignored"), [
+    (signal.SIGINT, 130, "interrupted (SIGINT)", False), (signal.SIGINT, 130, "interrupted (SIGINT)", True),
+    (signal.SIGTERM, 143, "stopped (SIGTERM)", False)], ids=["SIGINT", "SIGINT-background", "SIGTERM"])
 def test_a_waiting_node_ends_on_a_signal_with_the_shell_code(tmp_path: Path, sig: signal.Signals, code: int,
-                                                           said: str) -> None:
+                                                           said: str, sigint_ignored: bool) -> None:
     lease = DomainLease()
     try:
-        node = _start("master_node", lease, tmp_path)
+        node = _start("master_node", lease, tmp_path, sigint_ignored=sigint_ignored)
         time.sleep(WAIT_S)
         node.send_signal(sig)
         _out, err = node.communicate(timeout=20)
@@ -91,3 +100,40 @@ def test_a_node_started_in_the_root_namespace_says_where_the_graph_runs(tmp_path
     assert "still waiting after lockstep.start_timeout_s = 2 s" in error
     assert error.endswith("(this node runs in the root namespace '/'; the launcher and the launch file run the "
                           "graph in '/ck': -r __ns:=/ck)")
+
+
+@pytest.mark.parametrize("sigint_ignored", [False, True], ids=["foreground", "background"])
+def test_the_recorder_of_a_graph_started_by_hand_closes_an_interrupted_bag_as_incomplete(
+        tmp_path: Path, sigint_ignored: bool) -> None:
+    """SIGINT to the recorder mid-run, also one started as a background job (there rclpy's handler
+    alone acts: it shuts the context down under a call): exit 130, and the bag says it is
+    incomplete, with the steps it holds."""
+    bag = tmp_path / "cut.mcap"
+    lease = DomainLease()
+    scenario = ("-p", "run.scenario:=reversal_disturbance")
+    nodes: list[subprocess.Popen[str]] = []
+    try:
+        recorder = _start("recorder_node", lease, tmp_path, *scenario, "-p", f"recorder.bag_path:={bag}",
+                          sigint_ignored=sigint_ignored)
+        nodes = [_start(exe, lease, tmp_path, *scenario)
+                 for exe in ("plant_node", "injector_node", "dob_node", "master_node", "slave_node")]
+        part = bag.with_name(bag.name + ".part")
+        deadline = time.monotonic() + 120
+        while not (part.exists() and part.stat().st_size > 200_000):
+            assert time.monotonic() < deadline and recorder.poll() is None, "the graph did not start recording"
+            time.sleep(0.05)
+        recorder.send_signal(signal.SIGINT)
+        out, err = recorder.communicate(timeout=30)
+    finally:
+        for node in nodes:
+            node.terminate()
+        for node in nodes:
+            node.communicate(timeout=30)
+        lease.release()
+    assert recorder.returncode == 130, err
+    assert "Traceback" not in err
+    status = run_status(bag)
+    assert status["complete"] == "false" and status["reason"] == "interrupted (SIGINT)", status
+    assert 0 < int(status["steps"]) < int(status["n_steps"])
+    assert f"bag: {bag} (incomplete: interrupted (SIGINT), {status['steps']} of {status['n_steps']} steps)" in out
+    assert not part.exists()

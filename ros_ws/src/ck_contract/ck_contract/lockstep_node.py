@@ -415,6 +415,8 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
         executor.add_node(node)
         while not node.done:
             executor.spin_once(timeout_sec=HOUSEKEEPING_S)
+            if not node.context.ok():  # rclpy's SIGINT handler shut the context down
+                raise ExternalShutdownException()
             node.housekeeping()
         # Let the last messages reach their readers before the process goes away.
         node.flush()
@@ -432,6 +434,14 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
     except CkDriveError as exc:  # before the node exists, the error names it itself
         print(f"error: node {node.role!r}: {exc}" if node else f"error: {exc}", file=sys.stderr, flush=True)
         code = 1
+    except Exception as exc:  # rclpy's, when SIGINT shuts the context down under a call; or a defect
+        if node is not None and not node.context.ok():
+            print(f"node {node.role}: interrupted (SIGINT)", file=sys.stderr, flush=True)
+            code = SIGINT_CODE
+        else:
+            print(f"error: node {node.role if node else 'start-up'!r}: {type(exc).__name__}: {exc}", file=sys.stderr,
+                  flush=True)
+            code = 1
     finally:
         # The executor goes first: destroying a node it still holds can wait forever on the
         # events queued for that node, which nobody takes once the loop has stopped.

@@ -27,6 +27,7 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 
@@ -255,6 +256,8 @@ def record(node: RecorderNode, executor: Any) -> None:
     last_total = 0
     while not node.done:
         executor.spin_once(timeout_sec=0.05)
+        if not node.context.ok():  # rclpy's SIGINT handler shut the context down
+            raise ExternalShutdownException()
         node.check()
         now = time.monotonic()
         total = sum(node.counts.values())
@@ -289,7 +292,6 @@ def main(args: list[str] | None = None) -> None:
     import sys
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
     from ck_contract import transport
@@ -319,10 +321,18 @@ def main(args: list[str] | None = None) -> None:
     except CkDriveError as exc:
         code, reason = 1, str(exc)
         print(f"error: {reason}", file=sys.stderr, flush=True)
+    except Exception as exc:  # the bag is closed with the reason, whatever stopped the recording
+        if node is not None and not node.context.ok():  # SIGINT shut the context down under a call
+            code, reason = SIGINT_CODE, "interrupted (SIGINT)"
+        else:
+            code, reason = 1, f"{type(exc).__name__}: {exc}"
+            print(f"error: node 'recorder': {reason}", file=sys.stderr, flush=True)
     finally:
         if executor is not None:
             executor.shutdown()
         if node is not None:
+            if code == 0 and node.steps_complete() < node.n_steps:  # never call a short bag complete
+                code, reason = 1, f"the recording ended after {node.steps_complete()} of {node.n_steps} steps"
             status = {"complete": "true" if code == 0 else "false", "reason": reason,
                       "steps": str(node.steps_complete()), "n_steps": str(node.n_steps),
                       "wall_s": f"{time.monotonic() - start:.3f}"}
