@@ -5,11 +5,12 @@ the bag says which steps were held."""
 
 from __future__ import annotations
 
+import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from helpers import messages_by_topic, run_status
+from helpers import CKDRIVE, messages_by_topic, run_status
 from rclpy.context import Context
 from sensor_msgs.msg import JointState
 from test_contract import HoldPositionMaster, run_with_outside_master
@@ -46,6 +47,12 @@ def test_a_late_outside_master_keeps_the_lockstep_exact_with_wait_and_real_time_
     exact = tmp_path / "exact.mcap"
     code, err, _ = run_with_outside_master(exact, lambda c: LateMaster(c, late=False), executor=executor)
     assert code == 0, err
+    # a rerun from the bag would play the shipped master in its place: refused
+    rerun = subprocess.run([CKDRIVE, "run", "--from-bag", str(exact), "--bag", str(tmp_path / "rerun.mcap"),
+                            "--no-progress"], capture_output=True, text=True, timeout=120)
+    assert rerun.returncode == 1 and rerun.stderr.count("\n") == 1, rerun
+    assert "the run's master node ran outside ckdrive (--external master)" in rerun.stderr
+    assert not (tmp_path / "rerun.mcap").exists()
 
     waited = tmp_path / "wait.mcap"
     code, err, _ = run_with_outside_master(waited, lambda c: LateMaster(c, late=True), "--pace", "1",

@@ -1,7 +1,8 @@
 """What a rerun of a recorded run takes from its bag: scenario, drive, parameters, live changes.
 
 A rerun plays the run again from what the bag recorded, so it refuses what would make it another
-run: nodes of the caller's own (the rerun would run the shipped ones), and a scenario file or
+run: nodes of the caller's own or run outside (``--external``; the rerun would run the shipped
+ones), and a scenario file or
 force table that is no longer the one the run played.
 """
 
@@ -67,6 +68,11 @@ def rerun_from_bag(path: str | Path) -> Rerun:
         raise BagError(f"--from-bag {str(path)!r}: the run had nodes of its caller's own ({user_nodes}), which a "
                        "rerun from the bag would replace with the shipped ones; allowed: a bag of the shipped "
                        "nodes (rerun yours with ckdrive.run(..., nodes=...))")
+    external = bag.metadata.get("ckdrive", {}).get("external", "")
+    if external:
+        raise BagError(f"--from-bag {str(path)!r}: the run's {external} node ran outside ckdrive (--external "
+                       f"{external}), which a rerun from the bag would replace with the shipped one; allowed: a bag "
+                       f"of the shipped nodes (run yours again with --external {external} and the same parameters)")
     _check_same_scenario(bag, path, params)
     changes = read_changes(path, bag.metadata, period_ns(float(params["control.period_s"])))
     return Rerun(
