@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from helpers import run_status
 
+from ck_analysis.bag import read_bag
 from ck_contract.params import default_params_path
 from ck_drive.domains import DomainLease
 
@@ -137,3 +138,7 @@ def test_the_recorder_of_a_graph_started_by_hand_closes_an_interrupted_bag_as_in
     assert 0 < int(status["steps"]) < int(status["n_steps"])
     assert f"bag: {bag} (incomplete: interrupted (SIGINT), {status['steps']} of {status['n_steps']} steps)" in out
     assert not part.exists()
+    # the metadata a ckdrive run writes: the run's domain and the wall-clock start
+    metadata = read_bag(bag).metadata
+    assert metadata["ckdrive"]["ros_domain_id"] == str(lease.domain_id)
+    assert metadata["wall_clock"]["run_start_utc"].startswith(time.strftime("%Y-", time.gmtime()))

@@ -231,8 +231,12 @@ def standalone_bag_path(bag_path: str, scenario_name: str) -> Path:
 
 def open_standalone_bag(bag_path: str, params: dict[str, Any], scenario: dict[str, Any]) -> BagWriter:
     """The writer of a recorder started alone, its metadata as ``ckdrive run`` writes it
-    (executor ``standalone``). Raises :class:`BagError` naming a bad ``recorder.bag_path``."""
+    (executor ``standalone``; the domain the process's ``ROS_DOMAIN_ID`` names, 0 unset; the wall
+    clock now). Raises :class:`BagError` naming a bad ``recorder.bag_path``."""
+    import os
+
     from ck_drive.run_spec import check_bag_path, resolve_measurements, run_metadata
+    from ck_drive.runner import WALL_CLOCK, wall_clock_record
 
     resolve_measurements(scenario)
     path = standalone_bag_path(bag_path, str(scenario["name"]))
@@ -240,7 +244,9 @@ def open_standalone_bag(bag_path: str, params: dict[str, Any], scenario: dict[st
         check_bag_path(path)
     except BagError as exc:
         raise BagError(f"parameter {BAG_PATH_PARAMETER!r}: {exc}") from None
-    return BagWriter(path, metadata=run_metadata(params, scenario, "standalone"))
+    metadata = run_metadata(params, scenario, "standalone")
+    metadata["ckdrive"]["ros_domain_id"] = os.environ.get("ROS_DOMAIN_ID", "").strip() or "0"
+    return BagWriter(path, metadata={**metadata, WALL_CLOCK: wall_clock_record(time.time_ns())})
 
 
 def record(node: RecorderNode, executor: Any) -> None:
