@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import pytest
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from helpers import CKDRIVE, launched, messages_by_topic, printed_domain, run_env, run_status
@@ -20,7 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState, Temperature
-from std_msgs.msg import String
+from std_msgs.msg import Float64, String
 
 LOCKSTEP = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                       history=HistoryPolicy.KEEP_LAST, depth=1000)
@@ -112,6 +113,29 @@ def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -
                     for _s, _c, m in make_reader(f).iter_messages(topics=["/ck/master/torque_command"])]
     assert recorded == master.torques_Nm
     assert max(abs(x) for x in recorded) > 0.0
+
+
+class WrongTorqueMaster(HoldPositionMaster):
+    """A master of one's own whose torque publisher is not the contract's: ``msg_type`` with ``qos``."""
+
+    def __init__(self, context: Context, msg_type: type, qos: QoSProfile) -> None:
+        super().__init__(context)
+        self.node.destroy_publisher(self.torque_pub)
+        self.torque_pub = self.node.create_publisher(msg_type, "master/torque_command", qos)
+
+
+@pytest.mark.parametrize(("msg_type", "qos", "said"), [
+    (Float64, LOCKSTEP, "a writer of std_msgs/msg/Float64 is on it; allowed: sensor_msgs/msg/JointState"),
+    (JointState, QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, depth=10),
+     "a writer of sensor_msgs/msg/JointState with QoS it does not match is on it (best_effort, volatile)"),
+], ids=["type", "qos"])
+def test_an_outside_node_whose_writer_does_not_match_is_named_with_what_is_wrong(
+        tmp_path: Path, msg_type: type, qos: QoSProfile, said: str) -> None:
+    bag = tmp_path / "never.mcap"
+    code, output, _ = run_with_outside_master(bag, lambda c: WrongTorqueMaster(c, msg_type, qos),
+                                              "--set", "lockstep.start_timeout_s=8")
+    assert code == 1, output
+    assert f"'/ck/master/torque_command' (from 'master'): {said}" in output, output
 
 
 def test_an_outside_master_in_a_composed_run_gives_the_bag_of_a_processes_run(tmp_path: Path) -> None:

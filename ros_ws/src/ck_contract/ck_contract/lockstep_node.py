@@ -38,7 +38,7 @@ from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_
 from ck_contract.records import Fields
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
-from ck_contract.writers import WriterGuard
+from ck_contract.writers import WriterGuard, unmatched_writer
 
 READY_TOPIC = "lockstep/ready"
 PROGRESS_TOPIC = "recorder/progress"
@@ -169,9 +169,8 @@ class LockstepNode(Node):
             if absent:
                 missing.append(f"readers of {pub.topic_name!r} ({len(readers) - len(absent)} of {len(readers)}; "
                                f"missing: {', '.join(absent)})")
-        missing += [f"a writer on {sub.topic_name!r} (from {wiring.publisher_of(name)!r})"
-                    for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)
-                    if sub.get_publisher_count() < 1]
+        missing += [f"a writer on {why}" for sub, (name, _lag) in zip(self._subs, self._inputs, strict=True)
+                    if (why := unmatched_writer(self, sub, wiring.publisher_of(name))) is not None]
         if missing and self.get_namespace() == "/":
             missing.append(f"(this node runs in the root namespace '/'; the launcher and the launch file run the "
                            f"graph in {t.NAMESPACE!r}: -r __ns:={t.NAMESPACE})")

@@ -18,6 +18,7 @@ import time
 from collections.abc import Sequence
 
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"
@@ -91,3 +92,30 @@ class WriterGuard:
     @staticmethod
     def _who(info: TopicEndpointInfo) -> str:
         return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
+
+
+def type_name(msg_class: type) -> str:
+    """The ROS type name of a message class (``sensor_msgs/msg/JointState``)."""
+    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
+
+
+def unmatched_writer(node: Node, subscription: Subscription, publisher: str) -> str | None:
+    """What is wrong with ``subscription``'s writer, or None when it has one: no publisher at all
+    on the topic (``publisher``, the node that should be one, named), or publishers the
+    subscription does not match, with their type where it is not the subscription's (the likely
+    mistake of a node of one's own) or their QoS where the type is the same."""
+    if subscription.get_publisher_count() > 0:
+        return None
+    topic = subscription.topic_name
+    said = f"{topic!r} (from {publisher!r})"
+    expected = type_name(subscription.msg_type)
+    endpoints = node.get_publishers_info_by_topic(topic)
+    wrong_type = sorted({info.topic_type for info in endpoints if info.topic_type != expected})
+    if wrong_type:
+        return f"{said}: a writer of {', '.join(wrong_type)} is on it; allowed: {expected}"
+    if endpoints:
+        qos = sorted({f"{info.qos_profile.reliability.name.lower()}, {info.qos_profile.durability.name.lower()}"
+                      for info in endpoints})
+        return (f"{said}: a writer of {expected} with QoS it does not match is on it ({'; '.join(qos)}); allowed: "
+                "the contract's QoS (docs/contract.md)")
+    return said

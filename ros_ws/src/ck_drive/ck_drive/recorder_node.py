@@ -45,7 +45,7 @@ from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import PARAMETER_CHANGES_TOPIC
 from ck_contract.scenarios import load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
-from ck_contract.writers import NAME_WAIT_S, UNKNOWN_NODE_NAME, WriterGuard
+from ck_contract.writers import NAME_WAIT_S, UNKNOWN_NODE_NAME, WriterGuard, unmatched_writer
 from ck_drive.bag_writer import BagWriter
 from ck_drive.launch_file import BAG_PATH_PARAMETER
 
@@ -192,8 +192,9 @@ class RecorderNode(Node):
             self._progress_pub.publish(cdr.encode_clock(stamp_ns(steps, self.period_s)))
 
     def unmatched_topics(self) -> list[str]:
-        """The recorded topics that have no publisher yet, each with the node that should publish it."""
-        return [f"{sub.topic_name!r} (from {node!r})" for sub, node in self._subs if sub.get_publisher_count() < 1]
+        """The recorded topics that have no matched publisher yet, each with the node that should
+        publish it, and what is on it instead (:func:`ck_contract.writers.unmatched_writer`)."""
+        return [why for sub, node in self._subs if (why := unmatched_writer(self, sub, node)) is not None]
 
     def announce_when_matched(self) -> bool:
         """Announce readiness once every topic has its publisher."""
