@@ -68,7 +68,7 @@ def test_an_outside_publisher_stops_the_run_and_none_of_its_messages_is_recorded
     assert launcher.returncode == 1, err
     assert err.startswith("error: run failed: ") and err.count("\n") == 1, err
     # Found by its endpoint, or by its first message (not the step the topic's writer is due to send).
-    assert ("foreign publisher" in err or "is not its writer's" in err) and f"/ck/{topic}" in err, err
+    assert ("foreign publisher" in err or "another publisher sent it" in err) and f"/ck/{topic}" in err, err
     assert f"{namespace.rstrip('/')}/{name}" in err, err
     assert run_status(bag)["complete"] == "false"
     for recorded_topic, msgs in messages_by_topic(bag).items():

@@ -173,8 +173,9 @@ class RecorderNode(Node):
                 self.failure = NodeFailure(
                     t.RECORDER_NODE,
                     f"a message on {topic!r} stamped {stamp} ns where step {k} ({stamp_ns(k, self.period_s)} ns) "
-                    f"was due is not its writer's (one message per step, in order; other publishers on it: "
-                    f"{others or 'none'}); it is not recorded and the run stops",
+                    f"was due: the lockstep takes one message per step, in order, so its writer skipped or "
+                    f"repeated a step, or another publisher sent it (other publishers on it: {others or 'none'}); "
+                    "it is not recorded and the run stops",
                 )
         if self.failure is None:
             foreign = self._writers.foreign()
