@@ -142,3 +142,40 @@ def test_the_recorder_of_a_graph_started_by_hand_closes_an_interrupted_bag_as_in
     metadata = read_bag(bag).metadata
     assert metadata["ckdrive"]["ros_domain_id"] == str(lease.domain_id)
     assert metadata["wall_clock"]["run_start_utc"].startswith(time.strftime("%Y-", time.gmtime()))
+
+
+HANGING_TEARDOWN = """
+import sys, time
+import rclpy.node
+rclpy.node.Node.destroy_node = lambda self: time.sleep(1000)  # a teardown that never returns
+from ck_master_ctrl_pkg.master_node import main
+sys.exit(main())
+"""
+
+
+def test_a_node_whose_teardown_hangs_ends_itself(tmp_path: Path) -> None:
+    """As the shutdown of Fast DDS's participant once spun for minutes, deaf to signals: the
+    process writes its stacks and exits 1 after SHUTDOWN_LIMIT_S, instead of staying forever."""
+    from ck_contract.executable import SHUTDOWN_LIMIT_S
+
+    lease = DomainLease()
+    try:
+        node = subprocess.Popen(
+            [sys.executable, "-c", HANGING_TEARDOWN, "--ros-args", "--params-file", str(default_params_path()),
+             "-r", "__ns:=/ck", "-p", "run.scenario:=step"],
+            env={**os.environ, **lease.env()}, cwd=tmp_path, stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(WAIT_S)
+        node.send_signal(signal.SIGTERM)
+        stopped = time.monotonic()
+        _out, err = node.communicate(timeout=SHUTDOWN_LIMIT_S + 30)
+        took_s = time.monotonic() - stopped
+    finally:
+        if node.poll() is None:  # the guard failed: leave no process behind
+            node.kill()
+            node.communicate()
+        lease.release()
+    assert node.returncode == 1, err
+    assert "node master: stopped (SIGTERM)" in err and "Timeout (0:00:10)!" in err, err
+    assert "in spin_standalone" in err  # the stack says where it hung
+    assert took_s >= SHUTDOWN_LIMIT_S

@@ -3,13 +3,18 @@ SIGINT or SIGTERM with the code a shell gives a process those signals end (130, 
 
 rclpy handles SIGINT (``KeyboardInterrupt`` or ``ExternalShutdownException``); SIGTERM raises
 :class:`Terminated` in the main thread, so the node closes what it holds (the recorder its bag)
-before it exits.
+before it exits. The shutdown itself is bounded (:func:`bounded_shutdown`): a process whose ROS
+teardown hangs (seen once: Fast DDS's participant teardown spinning at full CPU, deaf to signals,
+after a failed run) ends itself.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import re
 import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import rclpy
@@ -17,6 +22,8 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.signals import SignalHandlerOptions
 
 SIGINT_CODE, SIGTERM_CODE = 128 + signal.SIGINT, 128 + signal.SIGTERM
+SHUTDOWN_LIMIT_S = 10.0
+"""Longest a node executable's shutdown (executor, node, rclpy) may take before it ends itself (s)."""
 
 
 class Terminated(Exception):
@@ -43,3 +50,15 @@ def raise_on_sigterm() -> None:
     """From now on SIGTERM raises :class:`Terminated` (once: later ones are ignored, so they do not
     cut short the shutdown it starts)."""
     signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+@contextmanager
+def bounded_shutdown(limit_s: float = SHUTDOWN_LIMIT_S) -> Iterator[None]:
+    """Within the block, a process still there after ``limit_s`` writes "Timeout" and every
+    thread's stack to stderr and exits 1 (``faulthandler``: a C watchdog thread, which runs even
+    while the main thread is stuck in C code holding the GIL, where no signal handler runs)."""
+    faulthandler.dump_traceback_later(limit_s, exit=True)
+    try:
+        yield
+    finally:
+        faulthandler.cancel_dump_traceback_later()

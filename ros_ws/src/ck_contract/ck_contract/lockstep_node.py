@@ -31,7 +31,14 @@ from std_msgs.msg import String
 from ck_contract import cdr, messages, params, params_doc, transport, wiring
 from ck_contract import topics as t
 from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
-from ck_contract.executable import SIGINT_CODE, SIGTERM_CODE, Terminated, init_error, raise_on_sigterm
+from ck_contract.executable import (
+    SIGINT_CODE,
+    SIGTERM_CODE,
+    Terminated,
+    bounded_shutdown,
+    init_error,
+    raise_on_sigterm,
+)
 from ck_contract.gate import StepGate
 from ck_contract.log_dir import use_log_dir
 from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_CHANGES_TOPIC
@@ -444,9 +451,10 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
     finally:
         # The executor goes first: destroying a node it still holds can wait forever on the
         # events queued for that node, which nobody takes once the loop has stopped.
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with bounded_shutdown():
+            if executor is not None:
+                executor.shutdown()
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code

@@ -303,7 +303,14 @@ def main(args: list[str] | None = None) -> None:
     from rclpy.experimental import EventsExecutor
 
     from ck_contract import transport
-    from ck_contract.executable import SIGINT_CODE, SIGTERM_CODE, Terminated, init_error, raise_on_sigterm
+    from ck_contract.executable import (
+        SIGINT_CODE,
+        SIGTERM_CODE,
+        Terminated,
+        bounded_shutdown,
+        init_error,
+        raise_on_sigterm,
+    )
 
     transport.use_graph_profiles()
     use_log_dir()
@@ -336,8 +343,9 @@ def main(args: list[str] | None = None) -> None:
             code, reason = 1, f"{type(exc).__name__}: {exc}"
             print(f"error: node 'recorder': {reason}", file=sys.stderr, flush=True)
     finally:
-        if executor is not None:
-            executor.shutdown()
+        with bounded_shutdown():
+            if executor is not None:
+                executor.shutdown()
         if node is not None:
             if code == 0 and node.steps_complete() < node.n_steps:  # never call a short bag complete
                 code, reason = 1, f"the recording ended after {node.steps_complete()} of {node.n_steps} steps"
@@ -347,6 +355,8 @@ def main(args: list[str] | None = None) -> None:
             path = node.writer.close(status)
             print(f"bag: {path} ({'complete' if code == 0 else 'incomplete: ' + reason}, "
                   f"{status['steps']} of {status['n_steps']} steps)", flush=True)
-            node.destroy_node()
-        rclpy.try_shutdown()
+        with bounded_shutdown():  # the bag is closed: what is left is ROS's teardown
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
     raise SystemExit(code)
