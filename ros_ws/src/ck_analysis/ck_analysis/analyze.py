@@ -405,9 +405,9 @@ def _drive_cost(run: _Run) -> dict[str, float]:
             run.notes.append(
                 f"drive_cost: the {name} motor's rms torque over the run, {out[f'{name}_rms_torque_Nm']:.3g} Nm, is "
                 f"{out[f'{name}_rms_torque_Nm'] / rated_Nm:.2g} times its rated {rated_Nm:g} Nm "
-                "(motor.rated_torque_Nm, what it holds continuously): this duty, repeated without pause, "
-                "overheats it; over a run shorter than the winding's thermal time constant (minutes) it is a "
-                "peak the motor may carry")
+                "(motor.rated_torque_Nm, what it holds continuously): repeated without pause, this duty would "
+                "overheat it; whether one run of it does depends on the motor's thermal time constant, which the "
+                "model does not hold")
         if force is not None:
             out[f"{name}_tooth_cycles_eq"] = dc.equivalent_tooth_cycles(
                 force, run.s.carriage_velocity_m_s, period_s, diameter_m)
