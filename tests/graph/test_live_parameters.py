@@ -25,6 +25,8 @@ GAIN = "master.position_gain_per_s"
 def value(v: object) -> ParameterValue:
     if isinstance(v, str):
         return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+    if isinstance(v, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=v)
     return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v))
 
 
@@ -74,7 +76,9 @@ def test_a_gain_set_live_is_applied_recorded_reported_and_replayed(tmp_path: Pat
             assert not ok and "range" in reason.lower(), reason
             ok, reason = set_gain(node, context, "carriage.mass_kg", 9000.0)
             assert not ok and "read-only" in reason, reason
-            ok, reason = set_gain(node, context, GAIN, 250.0)
+            ok, reason = set_gain(node, context, "master.no_such_gain", 1.0)
+            assert not ok and reason.startswith("parameter 'master.no_such_gain' is not one of node 'master'"), reason
+            ok, reason = set_gain(node, context, GAIN, 250)  # an integer, as `ros2 param set ... 250` sends it
             assert ok, reason
             node.destroy_node()
         finally:

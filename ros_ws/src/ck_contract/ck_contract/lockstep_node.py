@@ -238,6 +238,20 @@ class LockstepNode(Node):
         return callback
 
     # -- live parameters -----------------------------------------------------------------
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        """rclpy's (what the ``set_parameters`` services call), with an integer given for a float
+        parameter taken as the float it means, as ``-p`` at the start takes it, and a parameter the
+        node does not declare refused naming it and what it may set."""
+        undeclared = [p.name for p in parameter_list if not self.has_parameter(p.name)]
+        if undeclared:
+            return SetParametersResult(successful=False, reason=(
+                f"parameter {undeclared[0]!r} is not one of node {self.role!r}; allowed: its live parameters "
+                f"{', '.join(self._live) or '(none)'}"))
+        return super().set_parameters_atomically([
+            Parameter(p.name, value=float(p.value))
+            if p.type_ == Parameter.Type.INTEGER and p.name in params.SCHEMA and params.SCHEMA[p.name].kind is float
+            else p for p in parameter_list])
+
     def _on_set_parameters(self, changes: list[Parameter]) -> SetParametersResult:
         """Accept a set of live parameters whose values the schema allows and that pass the checks
         a run's parameters pass before it starts (:func:`ck_contract.params.validate`, with the
