@@ -133,9 +133,13 @@ def test_an_outside_node_whose_writer_does_not_match_is_named_with_what_is_wrong
         tmp_path: Path, msg_type: type, qos: QoSProfile, said: str) -> None:
     bag = tmp_path / "never.mcap"
     code, output, _ = run_with_outside_master(bag, lambda c: WrongTorqueMaster(c, msg_type, qos),
-                                              "--set", "lockstep.start_timeout_s=8")
+                                              "--set", "lockstep.start_timeout_s=12")
     assert code == 1, output
-    assert f"'/ck/master/torque_command' (from 'master'): {said}" in output, output
+    # said while it waits (every 10 s), and when it gives up
+    assert re.search(r"still waiting, 1\d s of lockstep.start_timeout_s = 12 s: topics without a writer: "
+                     rf"'/ck/master/torque_command' \(from 'master'\): {re.escape(said)}", output), output
+    assert f"no step completed within lockstep.start_timeout_s = 12 s; topics without a writer: " \
+           f"'/ck/master/torque_command' (from 'master'): {said}" in output, output
 
 
 def test_an_outside_master_in_a_composed_run_gives_the_bag_of_a_processes_run(tmp_path: Path) -> None:

@@ -79,6 +79,10 @@ def first_missing_node(recorder: RecorderNode) -> str | None:
     return owners.pop() if len(owners) == 1 else None
 
 
+WAITING_REPORT_S = 10.0
+"""While a run with outside nodes has not started, the launcher says what it waits for this often (s)."""
+
+
 class GraphRun:
     """State shared by both ROS executors: lease, parameter file, recorder, progress."""
 
@@ -128,6 +132,7 @@ class GraphRun:
         last_check = 0.0
         last_count = -1
         last_progress = time.monotonic()
+        last_waiting_report = self.started
         while not recorder.done:
             executor.spin_once(timeout_sec=CHECK_EVERY_S)
             now = time.monotonic()
@@ -147,24 +152,43 @@ class GraphRun:
                 last_count, last_progress = done, now
             elif not done and now - self.started > self.start_timeout_s:
                 raise CkDriveError(never_started(recorder, self.spec.external, self.start_timeout_s))
+            elif not done and self.spec.external and now - last_waiting_report >= WAITING_REPORT_S:
+                last_waiting_report = now
+                print(f"still waiting, {now - self.started:.0f} s of lockstep.start_timeout_s = "
+                      f"{self.start_timeout_s:g} s: {still_waiting(recorder, self.spec.external)}",
+                      file=sys.stderr, flush=True)
             elif done and now - last_progress > self.timeout_s + 2.0:
                 raise CkDriveError(f"the run stalled: no step completed for {now - last_progress:.1f} s; "
                                    f"quiet topics: {recorder.quiet_topics()}")
         return recorder.steps_complete()
 
 
-def never_started(recorder: RecorderNode, external: tuple[str, ...], start_timeout_s: float) -> str:
-    """Why no step completed within the start timeout: the nodes absent from the graph (an outside
-    node first) and the topics without a writer."""
+def _absent_and_unmatched(recorder: RecorderNode, external: tuple[str, ...]) -> tuple[list[str], list[str], str]:
+    """The outside nodes not in the graph, the other nodes not in it, and the topics without a
+    matched writer (``''`` when every topic has one)."""
     present = {name for name, ns in recorder.get_node_names_and_namespaces() if ns == recorder.get_namespace()}
     roles = (*external, *(r for r in wiring.MODEL_NODES if r not in external))
     absent = [role for role in roles if role not in present]
-    outside = [role for role in absent if role in external]
+    missing = recorder.unmatched_topics()
+    detail = f"topics without a writer: {', '.join(missing)}" if missing else ""
+    return [r for r in absent if r in external], [r for r in absent if r not in external], detail
+
+
+def still_waiting(recorder: RecorderNode, external: tuple[str, ...]) -> str:
+    """What the start of a run with outside nodes still waits for, in one line."""
+    outside, others, detail = _absent_and_unmatched(recorder, external)
+    said = [f"the outside node {', '.join(repr(r) for r in outside)} is not in {recorder.get_namespace()!r} yet"
+            if outside else "", detail, f"nodes not in the graph: {', '.join(others)}" if others else ""]
+    return "; ".join(part for part in said if part) or "step 0 (every node and writer is there)"
+
+
+def never_started(recorder: RecorderNode, external: tuple[str, ...], start_timeout_s: float) -> str:
+    """Why no step completed within the start timeout: the nodes absent from the graph (an outside
+    node first) and the topics without a writer."""
+    outside, others, detail = _absent_and_unmatched(recorder, external)
     head = (f"the outside node {', '.join(repr(r) for r in outside)} never appeared in "
             f"{recorder.get_namespace()!r}" if outside else "no step completed")
-    missing = recorder.unmatched_topics()
-    detail = f"; topics without a writer: {', '.join(missing)}" if missing else ""
-    others = [role for role in absent if role not in external]
+    detail = f"; {detail}" if detail else ""
     detail += f"; nodes not in the graph: {', '.join(others)}" if others else ""
     return f"{head} within lockstep.start_timeout_s = {start_timeout_s:g} s{detail}"
 
