@@ -399,12 +399,12 @@ def _drive_cost(run: _Run) -> dict[str, float]:
         total_J += energy
         out[f"{name}_copper_J"] = energy
         out[f"{name}_copper_mean_W"] = energy / duration_s
-        out[f"{name}_rms_torque_Nm"] = float(np.sqrt(np.mean(torque * torque)))
+        rms_Nm = out[f"{name}_rms_torque_Nm"] = float(np.sqrt(np.mean(torque * torque)))
         rated_Nm = float(run.params["motor.rated_torque_Nm"])
-        if out[f"{name}_rms_torque_Nm"] > rated_Nm:
+        if rms_Nm > rated_Nm:
             run.notes.append(
-                f"drive_cost: the {name} motor's rms torque over the run, {out[f'{name}_rms_torque_Nm']:.3g} Nm, is "
-                f"{out[f'{name}_rms_torque_Nm'] / rated_Nm:.2g} times its rated {rated_Nm:g} Nm "
+                f"drive_cost: the {name} motor's rms torque over the run, {rms_Nm:.3g} Nm, is "
+                f"{rms_Nm / rated_Nm:.2g} times its rated {rated_Nm:g} Nm "
                 "(motor.rated_torque_Nm, what it holds continuously): repeated without pause, this duty would "
                 "overheat it; whether one run of it does depends on the motor's thermal time constant, which the "
                 "model does not hold")

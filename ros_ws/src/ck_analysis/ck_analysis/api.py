@@ -14,6 +14,7 @@ message as its one-line error). docs/api.md shows each function at work.
 
 from __future__ import annotations
 
+import functools
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -62,7 +63,7 @@ class Analysis:
         s = self.signals
         return m.positioning_error_m(m.tool_position_m(s.carriage_m, s.elastic_m), s.reference_m)
 
-    @property
+    @functools.cached_property
     def followed_reference_m(self) -> np.ndarray:
         """The reference the servo followed at every step (m): the programmed one, plus the
         temperature compensation when ``master.thermal_compensation`` is on."""

@@ -19,6 +19,8 @@ from typing import Any
 
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 SIGINT_CODE, SIGTERM_CODE = 128 + signal.SIGINT, 128 + signal.SIGTERM
@@ -44,6 +46,14 @@ def init_error(args: list[str] | None) -> str | None:
     except RCLError as exc:
         return re.sub(r", at [^,]*:\d+", "", str(exc)).removeprefix("failed to initialize rcl: ")
     return None
+
+
+def raise_if_interrupted(node: Node) -> None:
+    """Raise ``ExternalShutdownException`` once rclpy's SIGINT handler has shut ``node``'s context
+    down: alone it acts so in a process started with SIGINT ignored (``exe &`` in a script), where
+    no ``KeyboardInterrupt`` comes, and the next graph call would fail."""
+    if not node.context.ok():
+        raise ExternalShutdownException()
 
 
 def raise_on_sigterm() -> None:

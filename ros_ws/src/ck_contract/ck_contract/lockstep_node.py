@@ -37,6 +37,7 @@ from ck_contract.executable import (
     Terminated,
     bounded_shutdown,
     init_error,
+    raise_if_interrupted,
     raise_on_sigterm,
 )
 from ck_contract.gate import StepGate
@@ -435,8 +436,7 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
         executor.add_node(node)
         while not node.done:
             executor.spin_once(timeout_sec=HOUSEKEEPING_S)
-            if not node.context.ok():  # rclpy's SIGINT handler shut the context down
-                raise ExternalShutdownException()
+            raise_if_interrupted(node)
             node.housekeeping()
         # Let the last messages reach their readers before the process goes away.
         node.flush()

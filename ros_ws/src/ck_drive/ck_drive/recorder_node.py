@@ -27,13 +27,13 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from ck_contract import cdr, messages, pacing
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
+from ck_contract.executable import raise_if_interrupted
 from ck_contract.lockstep_node import (
     PROGRESS_EVERY_STEPS,
     PROGRESS_TOPIC,
@@ -264,8 +264,7 @@ def record(node: RecorderNode, executor: Any) -> None:
     last_total = 0
     while not node.done:
         executor.spin_once(timeout_sec=0.05)
-        if not node.context.ok():  # rclpy's SIGINT handler shut the context down
-            raise ExternalShutdownException()
+        raise_if_interrupted(node)
         node.check()
         now = time.monotonic()
         total = sum(node.counts.values())
@@ -300,6 +299,7 @@ def main(args: list[str] | None = None) -> None:
     import sys
 
     import rclpy
+    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
     from ck_contract import transport
