@@ -73,7 +73,7 @@ def test_scale_break_keeps_the_floors_and_the_torque_break_is_named(params, loop
     assert scale.phase_margin_deg >= TARGETS.break_phase_margin_deg
     margins = {name: dataclasses.asdict(margins_grid(loop_transfer(params, name)))
                for name in ("torque", "scale", "force")}
-    rows = {row["break"]: row for row in _break_margins(margins, _setpoint_filter_check(params))}
+    rows = {row["break"]: row for row in _break_margins(margins, _setpoint_filter_check(params), params)}
     assert rows["scale"]["met"] and rows["force"]["met"]
     assert not rows["torque"]["met"] and "band-stop" in rows["torque"]["reason"]
 

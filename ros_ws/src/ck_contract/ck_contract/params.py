@@ -359,12 +359,19 @@ def default_values() -> Params:
     return read_params_file(default_params_path())
 
 
+def changed_from_defaults(params: Params) -> list[str]:
+    """Names of the drive parameters whose value differs from the CK61250 defaults (the ``run.``
+    group only chooses the scenario and never enters one)."""
+    defaults = default_values()
+    return [name for name in SCHEMA
+            if not name.startswith("run.") and name in params and params[name] != defaults.get(name)]
+
+
 def _changes_note(params: Params) -> str:
     """Which drive parameters differ from the CK61250 defaults: the inputs a failed cross-check
-    follows from (the ``run.`` group only chooses the scenario and never enters one)."""
-    defaults = default_values()
-    changed = [name for name in SCHEMA if not name.startswith("run.") and params[name] != defaults.get(name)]
-    return f" (set apart from the CK61250 defaults: {', '.join(changed)})" if changed else ""
+    follows from."""
+    changed = changed_from_defaults(params)
+    return f" (parameters that differ from the CK61250 defaults: {', '.join(changed)})" if changed else ""
 
 
 def load(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> Params:

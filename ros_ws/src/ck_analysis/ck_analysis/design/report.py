@@ -26,9 +26,11 @@ from ck_analysis.design.margins import (
     bandwidth_Hz,
     complementary,
     gain_crossings_Hz,
+    grid_Hz,
     margins_control,
     margins_grid,
     peak_dB,
+    response,
     sensitivity_peak,
 )
 from ck_analysis.design.setpoint_filter import (
@@ -51,6 +53,7 @@ from ck_analysis.design.tuning import (
 from ck_analysis.schema import versioned
 from ck_contract.derived import derive
 from ck_contract.errors import ParameterError
+from ck_contract.params import changed_from_defaults
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
@@ -106,7 +109,9 @@ def _loops(p: Params) -> dict[str, dict[str, Any]]:
         loop = loop_transfer(single if name == "baseline" else p, name)
         margins = margins_grid(loop)
         ms_dB, ms_Hz = sensitivity_peak(loop)
-        out[name] = {**dataclasses.asdict(margins), "bandwidth_Hz": bandwidth_Hz(complementary(loop)),
+        no_feedback = bool(np.max(np.abs(response(loop, grid_Hz(loop)))) == 0.0)
+        out[name] = {**dataclasses.asdict(margins), "no_feedback": no_feedback,
+                     "bandwidth_Hz": bandwidth_Hz(complementary(loop)),
                      "sensitivity_peak_dB": ms_dB, "sensitivity_peak_Hz": ms_Hz,
                      "gain_crossings_Hz": gain_crossings_Hz(loop),
                      "python_control": dataclasses.asdict(margins_control(loop))}
@@ -139,42 +144,77 @@ def _setpoint_filter_check(p: Params) -> dict[str, Any]:
             "torque_break_slow_integral": dataclasses.asdict(filtered_torque_break(slow_integral, notch))}
 
 
-def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any]) -> str:
-    """Why the torque-command break misses its floor: where it crosses, and what a band-stop does
-    (``check``: :func:`_setpoint_filter_check`)."""
+BREAK_GM_TOLERANCE_DB = 0.1  # a break this close under its gain floor counts as meeting it: 3-digit gains
+BREAK_PM_TOLERANCE_DEG = 0.5  # the same for the phase floor
+
+
+def _modes_text(check: Mapping[str, Any]) -> str:
+    return "/".join(f"{f:.0f}" for f in check["modes_Hz"])
+
+
+def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any], p: Params) -> str:
+    """Why the torque-command break misses its floor, from where its margins are read (above or
+    below the first mode), and what a band-stop does (``check``: :func:`_setpoint_filter_check`)."""
+    first_mode = min(check["modes_Hz"])
+    above, below = [], []
+    gm, pm = m["gain_margin_dB"], m["phase_margin_deg"]
+    if gm < TARGETS.break_gain_margin_dB - BREAK_GM_TOLERANCE_DB:
+        f180 = m["phase_crossover_Hz"]
+        (above if f180 > first_mode else below).append(f"GM {gm:.1f} dB at the -180° crossing ({f180:.0f} Hz)")
+    if pm < TARGETS.break_phase_margin_deg - BREAK_PM_TOLERANCE_DEG:
+        fc = m["crossover_Hz"]
+        (above if fc > first_mode else below).append(f"PM {pm:.1f}° at the {fc:.0f} Hz crossover")
+    parts = []
+    if above:
+        parts.append(f"{' and '.join(above)} above the modes ({_modes_text(check)} Hz), where the master motor turns "
+                     f"on its own inertia ({check['motor_inertia_share']:.2f} of the drive's) and the sample hold and "
+                     f"the {check['current_loop_Hz']:g} Hz current loop take the phase")
+    if below:
+        parts.append(f"{' and '.join(below)} below the first mode ({first_mode:.0f} Hz), in the speed loop's band, "
+                     "where the speed PI, the position P and the slave coupling take the phase")
     notch, slow = check["torque_break"], check["torque_break_slow_integral"]
-    return (f"not met: the crossover ({_f(m['crossover_Hz'], '.0f')} Hz) and the -180° crossing "
-            f"({_f(m['phase_crossover_Hz'], '.0f')} Hz) lie above the modes "
-            f"({'/'.join(f'{f:.0f}' for f in check['modes_Hz'])} Hz), where the master motor turns on its own "
-            f"inertia ({check['motor_inertia_share']:.2f} of the drive's) and the sample hold and the "
-            f"{check['current_loop_Hz']:g} Hz current loop take the phase"
+    text = (f"not met: {'; '.join(parts)}"
             f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "
-            f"{check['depth']:g}) removes that crossover by its phase lead above the notch, but the loop then "
-            f"crosses at {_f(notch['crossover_Hz'], '.0f')} Hz, the speed loop's own crossover, where the speed "
-            f"PI, the position P and the slave coupling leave {_f(notch['phase_margin_deg'], '.0f')}° "
-            f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer integral time) "
-            f"and {_f(notch['gain_margin_dB'], '.1f')} dB, so no filter is built"
-            f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "
-            "±0.5 µm standstill needs it: the tuning that meets this break too (MARGINS_FIRST, "
-            "docs/margins_first.yaml) takes it and Kp to under half, and the axis then "
-            "hunts at rest (ckdrive run step --params docs/margins_first.yaml)")
+            f"{check['depth']:g}) would leave GM {_f(notch['gain_margin_dB'], '.1f')} dB, PM "
+            f"{_f(notch['phase_margin_deg'], '.0f')}° at {_f(notch['crossover_Hz'], '.0f')} Hz "
+            f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer speed integral "
+            "time), so no filter is built")
+    fraction = speed_crossover_fraction_of(p)
+    if math.isclose(fraction, TARGETS.speed_crossover_fraction or math.nan, rel_tol=BINDING_TOLERANCE):
+        text += (f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "
+                 "±0.5 µm standstill needs it: the tuning that meets this break too (MARGINS_FIRST, "
+                 "docs/margins_first.yaml) takes it and Kp to under half, and the axis then "
+                 "hunts at rest (ckdrive run step --params docs/margins_first.yaml)")
+    return text + _given_note(p)
 
 
-def _break_margins(loops: Mapping[str, Mapping[str, Any]], filter_check: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """GM/PM at each break of :data:`BREAK_CHECKS` against the acceptance floor (12 dB, 45°), and
-    why a floor is not met where it is not (``filter_check``: :func:`_setpoint_filter_check`)."""
+def _given_note(p: Params) -> str:
+    """Which parameters the verdict follows from, when they are not the CK61250 defaults."""
+    changed = changed_from_defaults(p)
+    return f" (with the parameters given; they differ from the CK61250 defaults in {', '.join(changed)})" \
+        if changed else " (at the CK61250 defaults)"
+
+
+def _break_margins(loops: Mapping[str, Mapping[str, Any]], filter_check: Mapping[str, Any],
+                   p: Params) -> list[dict[str, Any]]:
+    """GM/PM at each break of :data:`BREAK_CHECKS` against the acceptance floor (12 dB, 45°, each
+    less its tolerance: :data:`BREAK_GM_TOLERANCE_DB`, :data:`BREAK_PM_TOLERANCE_DEG`), and why a
+    floor is not met where it is not (``filter_check``: :func:`_setpoint_filter_check`)."""
     rows = []
     for name, what in BREAK_CHECKS:
         m = loops[name]
-        gm_ok = m["gain_margin_dB"] >= TARGETS.break_gain_margin_dB - BINDING_TOLERANCE * 10
-        pm_ok = m["phase_margin_deg"] >= TARGETS.break_phase_margin_deg - 0.5
+        gm_ok = m["gain_margin_dB"] >= TARGETS.break_gain_margin_dB - BREAK_GM_TOLERANCE_DB
+        pm_ok = m["phase_margin_deg"] >= TARGETS.break_phase_margin_deg - BREAK_PM_TOLERANCE_DEG
         reason = ""
         if not (gm_ok and pm_ok):
-            reason = _torque_reason(m, filter_check) if name == "torque" else "not met at the default tuning"
+            reason = _torque_reason(m, filter_check, p) if name == "torque" else "not met" + _given_note(p)
         rows.append({"break": name, "cuts": what, "gain_margin_dB": m["gain_margin_dB"],
                      "phase_margin_deg": m["phase_margin_deg"], "crossover_Hz": m["crossover_Hz"],
+                     "lower_gain_margin_dB": m["lower_gain_margin_dB"],
                      "gain_margin_floor_dB": TARGETS.break_gain_margin_dB,
-                     "phase_margin_floor_deg": TARGETS.break_phase_margin_deg, "met": gm_ok and pm_ok,
+                     "phase_margin_floor_deg": TARGETS.break_phase_margin_deg,
+                     "gain_margin_tolerance_dB": BREAK_GM_TOLERANCE_DB,
+                     "phase_margin_tolerance_deg": BREAK_PM_TOLERANCE_DEG, "met": gm_ok and pm_ok,
                      "reason": reason})
     return rows
 
@@ -219,6 +259,13 @@ def _force_note(result: Mapping[str, Any]) -> str:
     peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     f1 = result["first_mode_Hz"]
     margins = f"force loop PM {force['phase_margin_deg']:.0f}°, GM {force['gain_margin_dB']:.1f} dB"
+    if bandwidth > f1:
+        return (f"not a bandwidth: |T| stays above -3 dB past our first mode ({f1:.1f} Hz), held up by the modes "
+                f"(|T| above the tuner's {target:g} Hz target peaks at {peak:+.1f} dB at {peak_Hz:.0f} Hz), so the "
+                f"-3 dB frequency is where that resonance ends; the force gain is above the tuner's ({margins})")
+    if bandwidth > (1.0 + BINDING_TOLERANCE) * target:
+        return (f"above the tuner's {target:g} Hz target: the force gain is above the tuner's; {f1 / bandwidth:.2f}x "
+                f"below our first mode ({margins})")
     if bandwidth >= (1.0 - BINDING_TOLERANCE) * target:
         return f"the tuner's target, {f1 / bandwidth:.2f}x below our first mode ({margins})"
     if peak < HALF_POWER_DB - BOUND_TOLERANCE_DB:
@@ -301,7 +348,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         "baseline_gain_margin_dB": loops["baseline"]["gain_margin_dB"],
         "loops": loops,
         "torque_setpoint_filter": filter_check,
-        "break_margins": _break_margins(loops, filter_check),
+        "break_margins": _break_margins(loops, filter_check, p),
         "position_margins_by_feed": {
             label: dataclasses.asdict(margins_grid(loop_transfer(p, "position", sign)))
             for label, sign in (("+x feed", 1), ("-x feed", -1))
@@ -313,6 +360,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         "stiffness": stiff,
         "strength": strength,
         "disturbance_rejection": rejection_table(p),
+        "dob_compensation": bool(p["master.dob_compensation"]),
         "tuning_warnings": check_targets(p),
         "definitions": DEFINITIONS,
     }
@@ -354,6 +402,27 @@ def _f(value: float | None, fmt: str) -> str:
     return "n/a" if value is None else format(value, fmt)
 
 
+def _verdict(row: Mapping[str, Any]) -> str:
+    """A break's verdict; "met" under a floor says by how much its tolerance allows."""
+    if not row["met"]:
+        return row["reason"]
+    short = []
+    if row["gain_margin_dB"] is not None and row["gain_margin_dB"] < row["gain_margin_floor_dB"]:
+        short.append(f"GM {row['gain_margin_floor_dB'] - row['gain_margin_dB']:.2f} dB")
+    if row["phase_margin_deg"] is not None and row["phase_margin_deg"] < row["phase_margin_floor_deg"]:
+        short.append(f"PM {row['phase_margin_floor_deg'] - row['phase_margin_deg']:.2f}°")
+    if not short:
+        return "met"
+    return (f"met within tolerance ({' and '.join(short)} under the floor; allowed {row['gain_margin_tolerance_dB']:g} "
+            f"dB / {row['phase_margin_tolerance_deg']:g}°, what the parameter file's 3-digit gains move a margin)")
+
+
+def _lower_gm_text(row: Mapping[str, Any]) -> str:
+    """The lower gain margin of a conditionally stable break (|L| > 1 at a -180° crossing), if any."""
+    lower = row["lower_gain_margin_dB"]
+    return "" if lower is None else f" (lower GM {lower:.1f} dB: a gain {-lower:.1f} dB lower destabilises it)"
+
+
 def format_design(result: Mapping[str, Any]) -> str:
     """Terminal summary of a :func:`run_design` result."""
     lines = ["CK61250 design check", "", "Gear pair (pinion on rack)"]
@@ -381,10 +450,19 @@ def format_design(result: Mapping[str, Any]) -> str:
     lines += ["", "Loops (margins: GM dB / PM deg at crossover Hz; closed-loop bandwidth Hz; sensitivity peak Ms "
                   "dB at Hz; how many times |L| crosses 0 dB)"]
     for name, m in result["loops"].items():
+        if m["no_feedback"]:
+            lines.append(f"  {name:<9} no loop: |L| = 0 at every frequency (no law reads this signal with these "
+                         "parameters)")
+            continue
         lines.append(f"  {name:<9} GM {_f(m['gain_margin_dB'], '6.1f')}  PM {_f(m['phase_margin_deg'], '6.1f')} at "
                      f"{_f(m['crossover_Hz'], '6.1f')} Hz  bandwidth {_f(m['bandwidth_Hz'], '6.1f')}  "
                      f"Ms {_f(m['sensitivity_peak_dB'], '5.1f')} at {_f(m['sensitivity_peak_Hz'], '6.1f')} Hz  "
                      f"{len(m['gain_crossings_Hz'])} x 0 dB")
+    where = "; ".join(f"{name}: {title}" for name, title in plots.LOOP_TITLES.items())
+    lines.append(f"  where each is broken: {where}")
+    lines.append("  PM is read at the 0 dB crossing with the smallest |PM|; a negative PM there in a drive whose "
+                 "spectral radius is below 1 is a crossing the Nyquist curve passes on the stable side of -1 "
+                 "(Ms says how close)")
     peak, peak_Hz = result["force_loop_peak_above_target_dB"], result["force_loop_peak_above_target_Hz"]
     lines.append(f"  force loop |T| at and above {TARGETS.force_bandwidth_Hz:g} Hz peaks at {peak:.2f} dB "
                  f"({peak_Hz:.1f} Hz); speed crossover {result['speed_crossover_fraction']:.3f} x first mode")
@@ -392,19 +470,24 @@ def format_design(result: Mapping[str, Any]) -> str:
                  f"PM {TARGETS.break_phase_margin_deg:g}°; the position loop's PM "
                  f"{TARGETS.position_phase_margin_deg:g}° is the paper's):")
     for row in result["break_margins"]:
-        verdict = "met" if row["met"] else row["reason"]
         lines.append(f"    {row['break']:<7} GM {_f(row['gain_margin_dB'], '5.1f')} dB  "
-                     f"PM {_f(row['phase_margin_deg'], '5.1f')}°  {verdict}  ({row['cuts']})")
+                     f"PM {_f(row['phase_margin_deg'], '5.1f')}°{_lower_gm_text(row)}  {_verdict(row)}  "
+                     f"({row['cuts']})")
     stab = result["stability"]
     lines.append(f"  closed-loop spectral radius: dual {stab['dual_spectral_radius']:.4f}, baseline "
                  f"{stab['baseline_spectral_radius']:.4f} ({'stable' if stab['stable'] else 'UNSTABLE'})")
-    lines += ["", "Carriage force -> position error (µm/kN), with / without DOB, rejection ratio"]
+    lines += ["", "Carriage force -> position error (µm/kN), with / without DOB, rejection ratio"
+              + ("" if result["dob_compensation"] else " (these parameters run without it: master.dob_compensation "
+                 "false, so the drive is the 'without' column)")]
     for row in result["disturbance_rejection"]:
         lines.append(f"  {row['freq_Hz']:5.1f} Hz: {row['with_dob_um_per_kN']:7.3f} / "
                      f"{row['without_dob_um_per_kN']:7.3f}  ratio {row['rejection_ratio']:5.2f} "
                      f"(ideal DOB {row['ideal_ratio']:.2f})")
     if result["identification"]:
-        lines += ["", "Cross-check: scale loop identified on the nonlinear plant vs the linear model"]
+        lines += ["", "Cross-check: scale loop identified on the nonlinear plant vs the linear model of the same "
+                      "steady +x feed (its reducer efficiency applied, where the loops above take η = 1, the tuning "
+                      "model), at the identification's 1 Hz lines: so the model's margins here are not the scale "
+                      "row's"]
         for key, run in result["identification"].items():
             mm, mo = run["measured_margins"], run["model_margins"]
             lines.append(f"  {key}: PM {_f(mm['phase_margin_deg'], '.1f')} vs {_f(mo['phase_margin_deg'], '.1f')} deg, "
