@@ -53,6 +53,7 @@ def check_known_metrics(result: dict) -> None:
     assert disturbance["std_error_um"] == pytest.approx(6.0 * math.sqrt(0.1 * 0.9))
     assert disturbance["std_error_before_um"] == pytest.approx(0.0, abs=1e-9)
     assert disturbance["recovery_time_s"] == pytest.approx(0.05)
+    assert disturbance["recovery_band_um"] == pytest.approx(1.0)  # a noise-free before window: the floor
     assert disturbance["rejection_ratio"] == pytest.approx(CUT_N / static_stiffness_N_per_m(p) / (6 * UM))
     assert disturbance["observer_residual_pct"] == pytest.approx(0.0, abs=1e-9)
     preload = result["preload"]
@@ -84,6 +85,18 @@ def test_recovery_is_read_on_the_servo_error_while_the_cut_is_on():
     result = analyze_data(fake_bag(a), "deflected.mcap")
     assert result["disturbance"]["recovery_time_s"] == pytest.approx(0.05)
     assert result["disturbance"]["max_error_um"] == pytest.approx(2 + 6 + 3)  # the tool's error keeps it all
+
+
+def test_the_recovery_band_is_three_sigma_of_the_servo_error_before_the_cut():
+    # ±0.5 µm alternating, step by step, over the before window: σ 0.5 µm, so the band is ±1.5 µm
+    a = run_arrays()
+    t = a["time_s"]
+    before = (t >= 2 * CUT_START_S - CUT_END_S) & (t < CUT_START_S)
+    noise = np.where(before, 0.5 * UM * (-1.0) ** np.arange(t.size), 0.0)
+    a["scale_m"], a["carriage_m"] = a["scale_m"] + noise, a["carriage_m"] + noise
+    result = analyze_data(fake_bag(a), "noisy.mcap")
+    assert result["disturbance"]["std_error_before_um"] == pytest.approx(0.5, rel=1e-3)
+    assert result["disturbance"]["recovery_band_um"] == pytest.approx(1.5, rel=1e-3)
 
 
 def test_a_servo_error_that_never_returns_leaves_recovery_out_saying_why():

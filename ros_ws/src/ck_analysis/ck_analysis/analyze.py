@@ -278,6 +278,7 @@ def _disturbance(run: _Run) -> dict[str, float]:
         "std_error_before_um": m.std_um(e_before),
         "recovery_time_s": m.time_to_band_s(run.t[held], servo[held], servo_centre, band, start),
         "recovery_after_removal_s": m.time_to_band_s(run.t[after], servo[after], servo_centre, band, end),
+        "recovery_band_um": band * m.UM_PER_M,
     }
     for name, until in (("recovery_time_s", "while the cut is on"),
                         ("recovery_after_removal_s", "in the after window")):

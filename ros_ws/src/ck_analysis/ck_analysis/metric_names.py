@@ -17,7 +17,7 @@ METRIC_NAMES: dict[str, tuple[str, ...]] = {
     "reversal": ("reversals", "max_error_um", "mean_error_um", "three_sigma_um", "lost_motion_max_um",
                  "clearance_elimination_pct"),
     "disturbance": ("max_error_um", "std_error_um", "std_error_before_um", "recovery_time_s",
-                    "recovery_after_removal_s", "rejection_ratio", "observer_residual_pct"),
+                    "recovery_after_removal_s", "recovery_band_um", "rejection_ratio", "observer_residual_pct"),
     "preload": ("engaged_s", "min_kN", "mean_kN", "max_kN", "command_min_kN", "command_max_kN"),
     "iso230_2": ("accuracy_A_um", "repeatability_R_um", "repeatability_up_um", "repeatability_down_um",
                  "reversal_B_um", "mean_reversal_um", "systematic_E_um", "mean_range_M_um", "runs", "targets"),
