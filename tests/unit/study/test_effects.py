@@ -44,3 +44,17 @@ def test_a_metric_the_same_in_every_run_has_zero_effects_and_no_r2() -> None:
     fit = main_effects({"a": np.array([1.0, 2.0, 3.0, 4.0])}, np.full(4, 0.1 + 0.2))
     assert fit is not None and fit.effects[0].effect == 0.0 and fit.centre == 0.1 + 0.2
     assert np.isnan(fit.r2)
+
+
+def test_values_equal_up_to_floating_point_noise_are_one_value_and_one_histogram_bar() -> None:
+    from ck_analysis.study.effects import same_values
+    from ck_analysis.study.plots import histogram_edges
+
+    noisy = np.array([5.251275187848641, 5.2512751878484485])  # a study's two "different" values
+    assert same_values(noisy) and not same_values(np.array([5.25, 5.26]))
+    assert same_values(np.array([np.nan, np.nan])) and not same_values(np.array([1.0, np.nan]))
+    edges = histogram_edges(noisy)
+    assert edges.size == 2 and edges[0] < noisy.min() and noisy.max() < edges[1]
+    counts, _ = np.histogram(noisy, bins=edges)
+    assert counts.tolist() == [2]
+    assert histogram_edges(np.array([1.0, 3.0]), bins=4).tolist() == [1.0, 1.5, 2.0, 2.5, 3.0]

@@ -111,6 +111,8 @@ def test_local_pool_without_bags_and_dask_cluster_give_the_same_table(
         on_dask = run_study(spec, tmp_path / "dask", bags=False, scheduler=cluster.scheduler_address,
                             show_progress=False, plots=False)
     assert on_dask.ran == RUNS
+    assert local.engine == "local pool of 2 workers"
+    assert on_dask.engine == f"Dask scheduler {cluster.scheduler_address} (2 workers)"
     expected = _comparable(_rows(with_bags))
     assert _comparable(_rows(tmp_path / "local")) == expected
     assert _comparable(_rows(tmp_path / "dask")) == expected
@@ -180,3 +182,44 @@ def test_ctrl_c_stops_the_study_and_keeps_every_finished_row(tmp_path: Path) -> 
         resumed.stdout)
     assert sorted(r["run"] for r in _rows(out)) == list(range(runs))
     assert len(list((out / "bags").glob("*.mcap"))) == runs and not list((out / "bags").glob("*.part"))
+
+
+def test_a_table_no_study_wrote_and_workers_with_a_scheduler_are_refused_on_one_line(
+    spec_file: Path, tmp_path: Path
+) -> None:
+    import pyarrow as pa
+
+    out = tmp_path / "foreign"
+    out.mkdir()
+    pq.write_table(pa.table({"x": [1, 2]}), out / TABLE_NAME)
+    before = (out / TABLE_NAME).read_bytes()
+    done = _study(str(spec_file), "--out", str(out))
+    assert done.returncode == 1 and done.stderr.strip().count("\n") == 0, done.stderr
+    assert "is not a study's: it has no 'run' column" in done.stderr
+    assert (out / TABLE_NAME).read_bytes() == before and sorted(p.name for p in out.iterdir()) == [TABLE_NAME]
+    both = _study(str(spec_file), "--out", str(tmp_path / "both"), "--workers", "2", "--scheduler",
+                  "tcp://127.0.0.1:8786")
+    assert both.returncode == 1 and both.stderr.strip().count("\n") == 0, both.stderr
+    assert "workers = 2 with scheduler 'tcp://127.0.0.1:8786'" in both.stderr
+    bad = _study(str(spec_file), "--out", str(tmp_path / "bad"), "--scheduler", "tcp://127.0.0.1:notaport")
+    assert bad.returncode == 1 and "not an address" in bad.stderr and "int()" not in bad.stderr
+    assert not (tmp_path / "both").exists() and not (tmp_path / "bad").exists()
+
+
+def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: Path) -> None:
+    from ck_analysis.study.plots import write_plots
+    from ck_analysis.study.spec import parse_spec
+    from ck_analysis.study.summary import summarize
+
+    folder = tmp_path / "plots"
+    folder.mkdir()
+    (folder / "hist_disturbance.max_error_um.png").write_bytes(b"old")
+    (folder / "mine.png").write_bytes(b"the user's")
+    spec = parse_spec("parameters: {master.position_gain_per_s: {values: [50, 90, 70]}}\n"
+                      "metrics: [tracking.max_abs_error_um]")
+    rows = [{"scenario": "step", "drive": "dual", "strategy": "", "complete": True, "run": i,
+             "master.position_gain_per_s": g, "tracking.max_abs_error_um": 5.251275187848641 + i * 1e-15}
+            for i, g in enumerate((50, 90, 70))]  # equal up to noise: one bar, not a crash
+    written = write_plots(spec, rows, summarize(spec, rows), folder)
+    assert sorted(p.name for p in folder.iterdir()) == sorted([*(p.name for p in written), "mine.png"])
+    assert folder / "hist_tracking.max_abs_error_um.png" in written

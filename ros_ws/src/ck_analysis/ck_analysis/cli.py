@@ -401,7 +401,7 @@ def _cmd_study(a: argparse.Namespace) -> int:
     result = run_study(load_spec(a.spec), Path(a.out), bags=not a.no_bags, scheduler=a.scheduler,
                        workers=a.workers, show_progress=not a.no_progress)
     print(f"{result.planned} runs planned, {result.skipped} in the table already, {result.ran} run now "
-          f"({result.failed} failed) in {result.run_wall_s:.1f} s")
+          f"({result.failed} failed) in {result.run_wall_s:.1f} s on the {result.engine}")
     print(format_summary(result.summary))
     print(f"table: {result.table_path}")
     return 0

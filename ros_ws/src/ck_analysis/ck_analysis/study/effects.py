@@ -18,6 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+SAME_VALUE_RELATIVE = 1e-9
+"""Values of a metric that differ by no more than this fraction of their magnitude are the same
+value: what is left is floating-point noise (a sum taken in another order), not an effect."""
+
+
+def same_values(values: np.ndarray) -> bool:
+    """Whether the finite ``values`` are one value up to :data:`SAME_VALUE_RELATIVE` (NaNs: only if all are)."""
+    v = np.asarray(values, dtype=float)
+    finite = np.isfinite(v)
+    if not finite.all():
+        return not finite.any()
+    return bool(np.ptp(v) <= SAME_VALUE_RELATIVE * float(np.max(np.abs(v)))) if v.size else True
+
 
 @dataclass(frozen=True)
 class Effect:
@@ -63,13 +76,14 @@ def main_effects(parameters: Mapping[str, np.ndarray], metric: np.ndarray) -> Ef
     y = y[keep]
     if not spans or y.size < len(spans) + 2:
         return None
-    total = float(np.sum((y - y.mean()) ** 2))
-    if total == 0.0:  # the same metric in every run: no effect, and no variance for R² to explain
-        coef, r2 = np.concatenate([[float(y[0])], np.zeros(len(coded))]), math.nan
+    if same_values(y):  # the same metric in every run: no effect, and no variance for R² to explain
+        coef, r2 = np.concatenate([[float(y.mean())], np.zeros(len(coded))]), math.nan
     else:
         design = np.column_stack([np.ones(y.size), *coded])
         coef, *_ = np.linalg.lstsq(design, y, rcond=None)
-        r2 = 1.0 - float(np.sum((y - design @ coef) ** 2)) / total
+        r2 = 1.0 - float(np.sum((y - design @ coef) ** 2)) / float(np.sum((y - y.mean()) ** 2))
+        noise = 0.5 * SAME_VALUE_RELATIVE * float(np.max(np.abs(y)))
+        coef[1:][np.abs(coef[1:]) <= noise] = 0.0  # an effect of noise's size is none
     centre = float(coef[0])
     effects = [Effect(name, spans[name], centre - float(b), centre + float(b)) for name, b in zip(spans, coef[1:],
                                                                                                   strict=True)]

@@ -77,7 +77,18 @@ def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> I
 def connect(address: str) -> Client:
     """A Dask client of the scheduler at ``address``; :class:`CkDriveError` naming it when it cannot connect."""
     from distributed import Client
+    from distributed.comm import parse_address, parse_host_port
 
+    allowed = "allowed: the address of a running Dask scheduler, e.g. tcp://HOST:8786"
+    try:
+        scheme, location = parse_address(address)
+        if scheme in ("tcp", "tls"):
+            parse_host_port(location, 8786)
+    except ValueError:
+        raise CkDriveError(f"scheduler {address!r}: not an address (SCHEME://HOST:PORT, the port a number); "
+                           f"{allowed}") from None
+    if not location:
+        raise CkDriveError(f"scheduler {address!r}: not an address; {allowed}")
     try:
         return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:

@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ck_analysis.png import save_figure
+from ck_analysis.study.effects import SAME_VALUE_RELATIVE
 from ck_analysis.study.spec import StudySpec
 from ck_analysis.study.summary import case_label, case_of, cases, column, numeric_parameters
 
@@ -37,21 +38,32 @@ def _label(case_summary: dict[str, Any]) -> str:
     return case_label((case_summary["scenario"], case_summary["drive"], case_summary.get("strategy", "")))
 
 
+def histogram_edges(values: np.ndarray, bins: int = HIST_BINS) -> np.ndarray:
+    """Bin edges shared by every case of a histogram: ``bins`` equal bins over the values' range, or
+    one bar around them when they differ by no more than :data:`SAME_VALUE_RELATIVE` of their
+    magnitude (a metric a parameter does not act on, up to floating-point noise)."""
+    lo, hi = float(values.min()), float(values.max())
+    magnitude = max(abs(lo), abs(hi))
+    if hi - lo <= SAME_VALUE_RELATIVE * magnitude:
+        half = max(1e-3 * magnitude, 1e-12)
+        return np.array([lo - half, hi + half])
+    return np.linspace(lo, hi, bins + 1)
+
+
 def _histogram(rows: Sequence[dict[str, Any]], metric: str, path: Path) -> Path | None:
+    by_case = {case: column(_completed(rows, case), metric) for case in cases(rows)}
+    by_case = {case: y[np.isfinite(y)] for case, y in by_case.items()}
+    by_case = {case: y for case, y in by_case.items() if y.size}
+    if not by_case:
+        return None
+    edges = histogram_edges(np.concatenate(list(by_case.values())))
     fig = Figure(figsize=(7.0, 4.0), layout="constrained")
     ax = fig.add_subplot()
-    drawn = False
-    for case in cases(rows):
-        y = column(_completed(rows, case), metric)
-        y = y[np.isfinite(y)]
-        if y.size:
-            ax.hist(y, bins=HIST_BINS, alpha=0.6, label=f"{case_label(case)} ({y.size} runs)")
-            drawn = True
-    if not drawn:
-        return None
+    for case, y in by_case.items():
+        ax.hist(y, bins=edges, alpha=0.6, label=f"{case_label(case)} ({y.size} runs)")
     ax.set_xlabel(metric)
     ax.set_ylabel("runs")
-    ax.legend(fontsize=8, loc="upper right")
+    fig.legend(fontsize=8, loc="outside lower center")
     return save_figure(fig, path)
 
 
@@ -91,12 +103,20 @@ def _scatter(rows: Sequence[dict[str, Any]], metric: str, parameters: Sequence[s
         ax.set_ylabel(metric, fontsize=8)
     if not drawn:
         return None
-    axes[0].legend(fontsize=7, loc="upper right")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="outside lower center", ncols=min(len(labels), 3))
+    for ax in axes:
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4), useOffset=False)
     return save_figure(fig, path)
 
 
+FIGURE_PREFIXES = ("hist_", "scatter_", "tornado_")
+
+
 def write_plots(spec: StudySpec, rows: Sequence[dict[str, Any]], summary: dict[str, Any], folder: Path) -> list[Path]:
-    """Every summary figure of ``rows`` (the plan's) into ``folder``; the paths written."""
+    """Every summary figure of ``rows`` (the plan's) into ``folder``; the paths written. A summary
+    figure already in ``folder`` that this plan does not draw (an earlier plan's) is removed, so
+    the folder holds this summary's figures only."""
     written: list[Path | None] = []
     numeric = numeric_parameters(spec)
     for metric in spec.metrics:
@@ -105,5 +125,9 @@ def write_plots(spec: StudySpec, rows: Sequence[dict[str, Any]], summary: dict[s
         for case_summary in summary["cases"]:
             name = f"tornado_{_slug(_label(case_summary).replace(' / ', '_'))}_{_slug(metric)}.png"
             written.append(_tornado(case_summary, metric, folder / name))
-    return [p for p in written if p is not None]
+    drawn = [p for p in written if p is not None]
+    for stale in set(folder.glob("*.png")) - set(drawn):
+        if stale.name.startswith(FIGURE_PREFIXES):
+            stale.unlink()
+    return drawn
 

@@ -22,7 +22,7 @@ import os
 import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -55,6 +55,8 @@ class StudyResult:
     table_path: Path
     summary: dict[str, Any]
     plots: list[Path]
+    engine: str = ""
+    """Where the runs ran: ``local pool of N workers`` or ``Dask scheduler ADDRESS (N workers)``."""
 
     @property
     def runs_per_min(self) -> float:
@@ -86,13 +88,21 @@ def run_study(
 ) -> StudyResult:
     """Run ``spec`` into ``out_dir`` (see the module docstring) on the local pool of ``workers``
     processes (default: :func:`default_workers`) or, with ``scheduler``, on that Dask cluster."""
+    if scheduler is not None and workers is not None:
+        raise ParameterError(f"workers = {workers!r} with scheduler {scheduler!r}: the scheduler's workers run the "
+                             "study; allowed: one of the two")
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers = {workers!r}; allowed: an integer >= 1")
     cases = plan(spec)
-    client = engines.connect(scheduler) if scheduler else None  # before anything is written
+    client = engines.connect(scheduler) if scheduler is not None else None  # before anything is written
     try:
-        return _run_planned(spec, cases, out_dir, bags, client, workers, show_progress, plots)
+        result = _run_planned(spec, cases, out_dir, bags, client, workers, show_progress, plots)
+        if client is None:
+            engine = f"local pool of {workers} workers"
+        else:
+            engine = f"Dask scheduler {scheduler} ({len(client.scheduler_info().get('workers', {}))} workers)"
+        return replace(result, engine=engine)
     finally:
         if client is not None:
             client.close()
@@ -102,6 +112,10 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
                  workers: int, show_progress: bool, plots: bool) -> StudyResult:
     from tqdm import tqdm
 
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BagError(f"study folder {str(out_dir)!r} is a file; allowed: a folder, or a path that does not exist")
+    table_path = out_dir / TABLE_NAME
+    rows = table.read_rows(table_path)  # a table of another kind is refused before anything is made
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         bag_folder = out_dir / "bags" if bags else None
@@ -109,8 +123,6 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
             bag_folder.mkdir(exist_ok=True)
     except OSError as exc:
         raise BagError(f"cannot create the study folder {str(out_dir)!r}: {exc}") from None
-    table_path = out_dir / TABLE_NAME
-    rows = table.read_rows(table_path)
     kept = {row["hash"] for row in rows}
     todo = list({case.hash: case for case in cases if case.hash not in kept}.values())
     names = list(spec.parameters)

@@ -77,6 +77,8 @@ class StudySpec:
     parameters: Mapping[str, Variation]
     metrics: tuple[str, ...]
     text: str
+    metrics_named: bool = True
+    """Whether the spec names its ``metrics`` (False: the defaults, of which a case reports those it has)."""
 
     @property
     def grid(self) -> dict[str, Values]:
@@ -186,7 +188,8 @@ def parse_spec(text: str, source: str = "spec") -> StudySpec:
         why = unknown_metric(metric)
         if why is not None:
             raise _error(source, f"metrics: {why}; allowed: a GROUP.METRIC of docs/metrics.md")
-    return StudySpec(source, seed, samples, scenarios, drives, strategies, fixed, parameters, tuple(metrics), text)
+    return StudySpec(source, seed, samples, scenarios, drives, strategies, fixed, parameters, tuple(metrics), text,
+                     "metrics" in doc)
 
 
 def load_spec(path: str | Path) -> StudySpec:

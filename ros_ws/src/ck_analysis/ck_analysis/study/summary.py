@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ck_analysis.metric_names import ALL_METRICS
-from ck_analysis.study.effects import main_effects
+from ck_analysis.study.effects import main_effects, same_values
 from ck_analysis.study.spec import StudySpec
 
 PERCENTILES = (5, 50, 95)
@@ -52,7 +52,7 @@ def column(rows: Sequence[dict[str, Any]], name: str) -> np.ndarray:
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:
-    out = {"n": float(values.size), "mean": float(values.mean()),
+    out = {"n": int(values.size), "mean": float(values.mean()),
            "std": float(values.std(ddof=1)) if values.size > 1 else math.nan,
            "min": float(values.min()), "max": float(values.max())}
     for q in PERCENTILES:
@@ -71,13 +71,14 @@ def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
         done = [r for r in mine if r.get("complete")]
         case: dict[str, Any] = {"scenario": scenario, "drive": drive, "strategy": strategy, "runs": len(mine),
                                 "completed": len(done),
-                                "failures": sorted({str(r.get("reason", "")) for r in mine if not r.get("complete")}),
+                                "failures": _failures(mine),
                                 "metrics": {}}
         for metric in spec.metrics:
             y = column(done, metric)
             finite = y[np.isfinite(y)]
             if finite.size == 0:
-                out["notes"].append(f"{case_label(key)}: no completed run reports {metric}")
+                if spec.metrics_named:  # the defaults are those the runs report: no note for one they do not
+                    out["notes"].append(f"{case_label(key)}: no completed run reports {metric}")
                 continue
             fit = main_effects({name: column(done, name) for name in numeric}, y)
             varying = [name for name in numeric if np.unique(column(done, name)[np.isfinite(y)]).size > 1]
@@ -99,9 +100,20 @@ def summarize(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> dict[str, Any]
     return out
 
 
+def _failures(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The runs among ``rows`` that did not complete, by reason: ``reason`` and the ``runs`` (their
+    ``run`` indices), reasons in order."""
+    by_reason: dict[str, list[int]] = {}
+    for row in rows:
+        if not row.get("complete"):
+            by_reason.setdefault(str(row.get("reason", "")), []).append(int(row["run"]))
+    return [{"reason": reason, "runs": sorted(by_reason[reason])} for reason in sorted(by_reason)]
+
+
 def _inert(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
     """The varied parameters whose runs, among ``rows``, differ in no metric where they differ only in
-    that parameter (every such pair of runs reports the same value of every ``GROUP.METRIC``)."""
+    that parameter (every such pair of runs reports the same value of every ``GROUP.METRIC``, up to
+    floating-point noise: :func:`ck_analysis.study.effects.same_values`)."""
     metrics = sorted({name for row in rows for name in row if name in ALL_METRICS})
     inert = []
     for name in spec.parameters:
@@ -110,7 +122,7 @@ def _inert(spec: StudySpec, rows: Sequence[dict[str, Any]]) -> list[str]:
         for row in rows:
             groups.setdefault(repr([row.get(other) for other in others]), []).append(row)
         compared = [g for g in groups.values() if len({repr(row.get(name)) for row in g}) > 1]
-        if compared and all(len({repr([row.get(m) for m in metrics]) for row in g}) == 1 for g in compared):
+        if compared and all(same_values(column(g, m)) for g in compared for m in metrics):
             inert.append(name)
     return inert
 
@@ -121,7 +133,10 @@ def format_summary(summary: dict[str, Any]) -> str:
     for case in summary["cases"]:
         label = case_label((case["scenario"], case["drive"], case.get("strategy", "")))
         lines.append(f"{label}: {case['completed']} of {case['runs']} runs completed")
-        lines.extend(f"  failed: {reason}" for reason in case["failures"])
+        for failure in case["failures"]:
+            runs = failure["runs"]
+            lines.append(f"  failed, {len(runs)} run{'s' if len(runs) > 1 else ''} "
+                         f"({', '.join(map(str, runs))}): {failure['reason']}")
         for metric, s in case["metrics"].items():
             lines.append(f"  {metric:<34} mean {s['mean']:10.4g}  std {s['std']:9.3g}  p5 {s['p5']:10.4g}  "
                          f"p95 {s['p95']:10.4g}  max {s['max']:10.4g}")

@@ -41,10 +41,15 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     if not path.exists():
         return []
     try:
-        return pq.read_table(path).to_pylist()
+        table = pq.read_table(path)
     except (OSError, ValueError) as exc:  # pyarrow's errors derive from these
         raise BagError(f"results table {str(path)!r} cannot be read: {exc}; allowed: a table a study wrote, "
                        "or a new output folder") from None
+    missing = [name for name in (*IDENTITY, *OUTCOME) if name not in table.column_names]
+    if missing:
+        raise BagError(f"results table {str(path)!r} is not a study's: it has no {missing[0]!r} column; allowed: a "
+                       "table a study wrote, or a new output folder")
+    return table.to_pylist()
 
 
 def write_rows(path: Path, rows: Sequence[dict[str, Any]], parameters: Sequence[str], spec_text: str) -> None:
