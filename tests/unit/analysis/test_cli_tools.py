@@ -187,7 +187,7 @@ def test_design_and_analyze_outputs_and_drives_are_refused_on_one_line(bags: tup
     done = ckdrive_cli(*(str(bags[0]) if a == "BAG" else a for a in args))
     one_error_line(done, *words)
     assert "Traceback" not in done.stderr
-    assert done.stdout == "" or args[0] == "analyze"  # a folder /proc refuses is found when made, after the summary
+    assert done.stdout == ""  # the plots folder is made before the summary is printed
 
 
 @pytest.mark.parametrize(("argv", "positional", "port"), [

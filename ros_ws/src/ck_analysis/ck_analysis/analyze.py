@@ -740,7 +740,8 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
     if disturbance is not None:
         ax.axvspan(_number(disturbance, "disturbance", "start_s"), _number(disturbance, "disturbance", "end_s"),
                    color="r", alpha=0.1, label="disturbance")
-    ax.set(xlabel="time (s)", ylabel="error (µm)", title=f"Positioning error, ±{band_um:g} µm band, {title}")
+    ax.set(xlabel="time (s)", ylabel="error (µm)",
+           title=f"Positioning error, {title}\n(dotted: ±{band_um:g} µm, the paper's accuracy specification)")
     fig.legend(loc="outside lower center", ncols=2, fontsize="small")  # beside the data, never over it
     drawn.append(("error", fig))
 

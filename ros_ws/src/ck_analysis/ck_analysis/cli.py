@@ -289,11 +289,12 @@ def _cmd_analyze(a: argparse.Namespace) -> int:
     if a.plots:
         check_output_dir(a.plots, "--plots")
     result = analyze_bag(a.bag, a.params)
+    if a.plots:  # made once the bag is read, before anything is printed
+        make_output_dir(a.plots, "--plots")
     print(format_summary(result))
     if a.json:
         _write_json(a.json, result)
     if a.plots:
-        make_output_dir(a.plots, "--plots")
         write_plots(a.bag, result, a.plots)
     return 0
 

@@ -86,7 +86,7 @@
       friction_ff_velocity_m_s: 0.0001  # tanh smoothing speed of the feedforward through zero, the guide's own Coulomb band
       friction_ff_stribeck_N: 397.0  # Stribeck rise of the feedforward, breakaway less Coulomb (commissioned: slow-speed runs)
       friction_ff_stribeck_velocity_m_s: 0.001  # speed of the Stribeck peak (commissioned as above)
-      reversal_pulse_m_s: 0.0     # speed-setpoint pulse at a reversal (SINUMERIK MD32520 class), set by the reversal test
+      reversal_pulse_m_s: 0.0     # speed-setpoint pulse at a reversal (SINUMERIK MD32520 class), set from the circularity or reversal measurement at commissioning (0: off)
       reversal_pulse_time_s: 0.008  # decay time of the pulse (SINUMERIK 840C guidance: start at 8 ms, REF §5)
       rest_window_m: 1.0e-5       # standstill rule applies within the in-position window (SINUMERIK MD36010 default 0.01 mm)
       rest_delay_s: 0.0           # the standstill rule starts once the reference has rested this long; 0: the step after it arrives, holding the compensation as it was while moving (a delay holds part of the feedforward's fall, which the observer's image of it has not yet followed: 10 ms gave 0.58 um in the ISO hold)
