@@ -78,3 +78,16 @@ def test_a_bad_strategies_axis_is_refused(text: str, named: str) -> None:
 def test_pareto_front_keeps_the_points_no_other_beats_on_both_axes() -> None:
     points = [(1.0, 5.0), (2.0, 2.0), (3.0, 3.0), (4.0, 1.0), (2.0, 2.0)]
     assert pareto_front(points) == [0, 1, 4, 3]  # (3, 3) is beaten by (2, 2); equal points both stay
+
+
+@pytest.mark.parametrize(("name", "value", "points_to"), [
+    ("slave.preload_strategy", "fixed", "the strategies are --strategies NAMES"),
+    ("control.drive", "single", "the strategies run the dual drive"),
+])
+def test_a_set_of_what_the_command_chooses_itself_names_its_own_option(name: str, value: str, points_to: str):
+    from ck_analysis.study.strategies import strategies_spec
+    from ck_contract.errors import ParameterError
+
+    with pytest.raises(ParameterError) as caught:
+        strategies_spec(["step"], ["fixed"], {name: value})
+    assert str(caught.value).startswith(f"--set {name}={value}: {points_to}, not --set")

@@ -107,6 +107,8 @@ def test_local_pool_without_bags_and_dask_cluster_give_the_same_table(
     spec = load_spec(spec_file)
     local = run_study(spec, tmp_path / "local", bags=False, workers=2, show_progress=False, plots=False)
     assert local.ran == RUNS and not (tmp_path / "local" / "bags").exists()
+    again = run_study(spec, tmp_path / "local", bags=True, workers=2, show_progress=False, plots=False)
+    assert again.ran == 0 and f"{RUNS} rows of this plan have no bag" in " ".join(again.summary["notes"])
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         on_dask = run_study(spec, tmp_path / "dask", bags=False, scheduler=cluster.scheduler_address,
                             show_progress=False, plots=False)

@@ -58,10 +58,15 @@ def parse_set(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
         name, text = item.split("=", 1)
+        name = name.strip()
         try:
-            out[name.strip()] = params_mod.yaml_load(text)
+            value = params_mod.yaml_load(text)
         except (yaml.YAMLError, ValueError, RecursionError):  # a date or an int refused, or nesting too deep
-            out[name.strip()] = text
+            value = text
+        if name in out and out[name] != value:
+            raise ParameterError(f"--set {name}={out[name]!r} and --set {name}={value!r}; allowed: one value, "
+                                 "given once")
+        out[name] = value
     return out
 
 

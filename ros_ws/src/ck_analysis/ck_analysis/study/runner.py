@@ -153,6 +153,10 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
     planned = {case.hash for case in cases}
     mine = [row for row in rows if row["hash"] in planned]
     summary = summarize(spec, mine)
+    bagless = sum(1 for row in mine if not row.get("bag")) if bags else 0
+    if bagless:
+        summary["notes"].append(f"{bagless} rows of this plan have no bag (run with --no-bags, or failed before "
+                                "recording): kept as they are; a new --out folder records every run's bag")
     if len(mine) < len(rows):
         summary["notes"].append(f"{len(rows) - len(mine)} rows of the table belong to another plan: kept, "
                                 "left out of this summary")

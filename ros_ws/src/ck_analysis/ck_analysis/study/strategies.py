@@ -81,6 +81,13 @@ def strategies_spec(scenarios: Sequence[str], strategies: Sequence[str],
                     fixed: Mapping[str, Any] | None = None) -> StudySpec:
     """The study of ``strategies`` on ``scenarios`` (dual drive; ``fixed`` overrides every run)."""
     check_names(scenarios, strategies)
+    for name, how in ((STRATEGY, "the strategies are --strategies NAMES"),
+                      ("control.drive", "the strategies run the dual drive"),
+                      ("run.scenario", "the scenarios are --scenarios NAMES"),
+                      ("run.scenario_file", "the scenarios are --scenarios NAMES")):
+        if name in (fixed or {}):
+            raise ParameterError(f"--set {name}={fixed[name]}: {how}, not --set; allowed: --set of any other "
+                                 "parameter")
     doc: dict[str, Any] = {"scenarios": list(dict.fromkeys(scenarios)), "drives": ["dual"],
                            "strategies": list(dict.fromkeys(strategies)),
                            "metrics": [ERROR, "tracking.rms_error_um", COPPER, *WEAR]}
