@@ -83,7 +83,7 @@ def test_analyze_names_the_metrics_it_holds(tmp_path: Path):
 def test_design_and_scenarios():
     design = ckdrive.design(overrides={"master.position_gain_per_s": 50.0}, tune_gains=False)
     nominal = ckdrive.design(tune_gains=False)
-    assert design["schema_version"] == 1 and design["stability"]["stable"]
+    assert design["schema_version"] == 2 and design["stability"]["stable"]
     assert design["crossover_Hz"] < nominal["crossover_Hz"]  # a lower position gain crosses over lower
     assert list(ckdrive.scenarios()) == list(SCENARIO_NAMES)
 

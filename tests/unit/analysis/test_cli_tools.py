@@ -69,7 +69,7 @@ def test_compare_writes_the_table_the_json_and_the_figures(bags: tuple[Path, Pat
     assert done.returncode == 0, done.stderr
     assert "Δ single" in done.stdout and "tracking.rms_error_um" in done.stdout
     doc = json.loads((tmp_path / "c.json").read_text(encoding="utf-8"))
-    assert doc["schema_version"] == 1 and [r["drive"] for r in doc["runs"]] == ["dual", "single"]
+    assert doc["schema_version"] == 2 and [r["drive"] for r in doc["runs"]] == ["dual", "single"]
     dual = ckdrive.analyze(bags[0]).metrics
     assert doc["metrics"]["tracking.max_abs_error_um"]["values"][0] == dual["tracking"]["max_abs_error_um"]
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
@@ -121,7 +121,7 @@ def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], 
     done = ckdrive_cli("analyze", bags[0], "--json", tmp_path / "a.json")
     assert done.returncode == 0, done.stderr
     doc = json.loads((tmp_path / "a.json").read_text(encoding="utf-8"))
-    assert doc["schema_version"] == 1 and doc["tracking"] == ckdrive.analyze(bags[0]).metrics["tracking"]
+    assert doc["schema_version"] == 2 and doc["tracking"] == ckdrive.analyze(bags[0]).metrics["tracking"]
     assert next(iter(doc)) == "schema_version"  # the first field, as docs/metrics.md says
 
 
@@ -133,7 +133,7 @@ def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
     assert done.returncode == 0, done.stderr
     assert "ckdrive bench" in done.stderr and "2/2" in done.stderr
     bench = json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))
-    assert bench["schema_version"] == 1 and next(iter(bench)) == "schema_version"
+    assert bench["schema_version"] == 2 and next(iter(bench)) == "schema_version"
     quiet = ckdrive_cli(*args, "--no-progress")
     assert quiet.returncode == 0 and "ckdrive bench" not in quiet.stderr
 

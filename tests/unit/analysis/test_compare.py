@@ -23,7 +23,7 @@ def test_every_numeric_group_is_compared_whatever_its_name():
     b = _result("b.mcap", tracking={"max_abs_error_um": 5.0, "rms_error_um": 1.0})
     assert metric_rows(a) == {"tracking.max_abs_error_um": 3.0, "contact.min_flank_force_kN": 1.5}
     comparison = compare_results([a, b], ["a", "b"])
-    assert comparison["schema_version"] == 1
+    assert comparison["schema_version"] == 2
     assert comparison["metrics"] == {
         "tracking.max_abs_error_um": {"values": [3.0, 5.0], "differences": [0.0, 2.0]},
         "contact.min_flank_force_kN": {"values": [1.5, None], "differences": [0.0, None]},

@@ -142,7 +142,7 @@ def test_small_run_writes_bags_figures_report_and_results(tmp_path: Path):
     shown = re.findall(r"!\[[^]]*\]\(([^)]+)\)", report)
     assert shown and page.count('src="data:image/png;base64,') == len(shown) and 'src="figures/' not in page
     assert "<h3>Table 7:" in page
-    assert json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["schema_version"] == 1
+    assert json.loads((tmp_path / "results.json").read_text(encoding="utf-8"))["schema_version"] == 2
 
 
 @pytest.mark.parametrize(("kwargs", "error"), [({"executor": "ros"}, ParameterError), ({"jobs": 0}, ParameterError),

@@ -79,7 +79,7 @@ def test_each_run_is_a_row_from_its_own_bag(with_bags: Path) -> None:
     assert {"hist_tracking.max_abs_error_um.png", "scatter_tracking.servo_max_abs_error_um.png",
             "tornado_step_dual_tracking.servo_max_abs_error_um.png"} <= plots
     summary = json.loads((with_bags / "summary.json").read_text(encoding="utf-8"))
-    assert next(iter(summary)) == "schema_version" and summary["schema_version"] == 1
+    assert next(iter(summary)) == "schema_version" and summary["schema_version"] == 2
 
 
 def test_an_interrupted_study_resumes_with_the_runs_it_lacks(with_bags: Path, spec_file: Path) -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 """Raised when a field of a JSON output is renamed, removed or changes meaning; fields added
 later leave it as it is, so a reader ignores the fields it does not know."""
 
