@@ -225,3 +225,31 @@ def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: P
     written = write_plots(spec, rows, summarize(spec, rows), folder)
     assert sorted(p.name for p in folder.iterdir()) == sorted([*(p.name for p in written), "mine.png"])
     assert folder / "hist_tracking.max_abs_error_um.png" in written
+
+
+@pytest.mark.parametrize("delay_s", [0.0, 0.05, 0.2])
+def test_ctrl_c_while_the_pool_starts_ends_the_study_on_one_line(tmp_path: Path, delay_s: float) -> None:
+    """Ctrl-C right after the progress bar appears, while the fork server imports the worker module
+    and the workers start: the study's one line, and no traceback of a dying server or worker."""
+    spec = tmp_path / "mc.yaml"
+    spec.write_text("seed: 5\nsamples: 200\nscenarios: [step]\n"
+                    "parameters:\n  carriage.mass_kg: {uniform: {low: 9500.0, high: 10500.0}}\n", encoding="utf-8")
+    study = subprocess.Popen([CKDRIVE, "study", str(spec), "--out", str(tmp_path / "out"), "--no-bags", "--workers",
+                              "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        assert study.stderr is not None
+        seen = b""
+        while b"study:" not in seen:
+            chunk = study.stderr.read1(4096)
+            assert chunk, seen
+            seen += chunk
+        time.sleep(delay_s)
+        os.killpg(study.pid, signal.SIGINT)
+        _, rest = study.communicate(timeout=120)
+    finally:
+        study.kill()
+        study.wait()
+    lines = [line for line in (seen + rest).decode().replace("\r", "\n").splitlines()
+             if line.strip() and not line.startswith("study:")]
+    assert study.returncode == 128 + signal.SIGINT and lines == ["error: interrupted by SIGINT"], lines

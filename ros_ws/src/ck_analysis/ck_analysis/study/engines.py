@@ -20,6 +20,7 @@ only when a worker is free, and Dask's tasks not yet started are cancelled.
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import multiprocessing
 from collections.abc import Iterator, Sequence
@@ -28,7 +29,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import TYPE_CHECKING, Any
 
 from ck_analysis.study.spec import Case
-from ck_analysis.study.worker import identity, ignore_interrupts, run_case
+from ck_analysis.study.worker import identity, ignore_interrupts, ready_pid, run_case
 from ck_contract.errors import CkDriveError
 
 if TYPE_CHECKING:
@@ -44,21 +45,78 @@ def failed_row(case: Case, reason: str) -> dict[str, Any]:
     return {**identity(case), "complete": False, "reason": reason, "bag": ""}
 
 
+WARM_ROUNDS = 20  # rounds of ready_pid tasks before a pool counts as started whatever it shows
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[None]:
+    """SIGINT held back while the local pool starts, and handed to the handler in place after.
+
+    A Ctrl-C reaches every process of the terminal's process group. Before they are up, the fork
+    server (still importing the worker module) and a worker (still reading its start-up data, which
+    the study frees as it exits) would die of it with a traceback, after the study's own one-line
+    message. So the fork server starts with SIGINT ignored (a disposition an exec keeps, and its
+    workers inherit; a Ctrl-C in the few milliseconds of that start is lost), and until the workers
+    are up a SIGINT is only noted, whichever thread receives it."""
+    import signal
+    import threading
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():  # only it may change signal handling
+        forkserver.ensure_running()
+        yield
+        return
+    noted: list[int] = []
+
+    def note(signum: int, _frame: object) -> None:
+        noted.append(signum)
+
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+        signal.signal(signal.SIGINT, note)
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if noted:  # what the handler in place does with it (the command line's raises, naming the signal)
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        elif previous is signal.SIG_DFL:
+            raise KeyboardInterrupt
+
+
+def _start(pool: ProcessPoolExecutor, workers: int) -> None:
+    """Start every worker of ``pool`` (the pool starts one per task handed out while none is idle)
+    and wait until each has run a task (:func:`ck_analysis.study.worker.ready_pid`)."""
+    seen: set[int] = set()
+    for _ in range(WARM_ROUNDS):
+        try:
+            seen |= {future.result() for future in [pool.submit(ready_pid) for _ in range(workers)]}
+        except BrokenProcessPool as exc:
+            raise CkDriveError(f"a worker process died at its start ({exc}); {_RESUME}") from None
+        if len(seen) >= workers:
+            return
+
+
 def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> Iterator[dict[str, Any]]:
     """Rows of ``cases`` run in a pool of ``workers`` warm processes on this machine."""
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload([WORKER_MODULE])
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=ignore_interrupts)
+    pool: ProcessPoolExecutor | None = None
     waiting = iter(cases)
     running: set[Future[dict[str, Any]]] = set()
 
     def hand_out() -> None:
         """Give each idle worker its next run: only ``workers`` runs are ever handed out, since the
         pool starts every run in its call queue, whatever happens to the study meanwhile."""
+        assert pool is not None
         for case in itertools.islice(waiting, workers - len(running)):
             running.add(pool.submit(run_case, case, bag_folder))
 
     try:
+        with _interrupts_deferred():  # a SIGINT held back meanwhile is raised on leaving: the pool is shut down
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=ignore_interrupts)
+            _start(pool, workers)
         hand_out()
         while running:
             done, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -71,7 +129,8 @@ def local_rows(cases: Sequence[Case], bag_folder: str | None, workers: int) -> I
                 yield row
             hand_out()
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def connect(address: str) -> Client:

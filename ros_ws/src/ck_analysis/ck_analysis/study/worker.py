@@ -34,6 +34,16 @@ def ignore_interrupts() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+READY_HOLD_S = 0.05
+"""How long :func:`ready_pid` keeps its worker busy, so that each worker of a pool takes one."""
+
+
+def ready_pid() -> int:
+    """A task that proves its worker is up: it holds the worker :data:`READY_HOLD_S` and returns its pid."""
+    time.sleep(READY_HOLD_S)
+    return os.getpid()
+
+
 def metric_columns(result: dict[str, Any]) -> dict[str, float]:
     """``GROUP.METRIC`` -> value of every metric :func:`analyze_bag` computed."""
     return {f"{group}.{name}": value
