@@ -48,7 +48,8 @@ def test_json_file_is_strict_and_plots_exist(design) -> None:
 
 def test_summary_names_the_key_numbers(design) -> None:
     text = format_design(design[1])
-    for fragment in ("contact ratio", "N/µm", "position", "force", "baseline", "paper 120 Hz"):
+    for fragment in ("contact ratio", "N/µm", "position", "force", "baseline", "paper 120 Hz",
+                     "Preload (vendor rules", "master's force in the 50 kN cut"):
         assert fragment in text
 
 

@@ -33,6 +33,7 @@ from ck_analysis.design.margins import (
     response,
     sensitivity_peak,
 )
+from ck_analysis.design.preload_check import preload_rules
 from ck_analysis.design.setpoint_filter import (
     BAND_STOP_DAMPING,
     BAND_STOP_DEPTH,
@@ -54,6 +55,7 @@ from ck_analysis.schema import versioned
 from ck_contract.derived import derive
 from ck_contract.errors import ParameterError
 from ck_contract.params import changed_from_defaults
+from ck_contract.scenarios import ACCEL_M_S2, DESIGN_THRUST_N
 
 Params = Mapping[str, float | int | str | bool]
 TUNED_DIGITS = 3  # significant digits of the gains in the parameter file
@@ -359,6 +361,7 @@ def run_design(params: Params, json_path: str | Path | None = None, plots_dir: s
         },
         "stiffness": stiff,
         "strength": strength,
+        "preload_rules": [{**dataclasses.asdict(rule), "met": rule.met} for rule in preload_rules(p)],
         "disturbance_rejection": rejection_table(p),
         "dob_compensation": bool(p["master.dob_compensation"]),
         "tuning_warnings": check_targets(p),
@@ -436,6 +439,12 @@ def format_design(result: Mapping[str, Any]) -> str:
             f"(S_F {case['safety_factor_F']:.2f}), σ_H {case['sigma_H_MPa']:5.0f} MPa "
             f"(S_H {case['safety_factor_H']:.2f}), motor {case['motor_torque_Nm']:.0f} Nm")
     sf = result["stiffness"]
+    lines += ["", f"Preload (vendor rules, REFERENCE §5; duty: {ACCEL_M_S2:g} m/s² and the "
+                  f"{DESIGN_THRUST_N / 1e3:g} kN cut)"]
+    for rule in result["preload_rules"]:
+        relation = ">=" if rule["at_least"] else "<="
+        lines.append(f"  {'met    ' if rule['met'] else 'NOT MET'} {rule['value_N'] / 1e3:7.2f} kN {relation} "
+                     f"{rule['bound_N'] / 1e3:7.2f} kN  {rule['rule']}")
     lines += ["", "Stiffness and modes",
               f"  {sf['formula']}: {result['static_stiffness_N_per_um']:.0f} N/µm "
               f"(branch {sf['branch_N_per_m'] / 1e6:.0f} N/µm)"]
