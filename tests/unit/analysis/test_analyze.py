@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from ck_analysis.analyze import analyze_bag, analyze_data, format_summary, write_plots
+from ck_analysis.analyze import analyze_bag, analyze_data, figures, format_summary, write_plots
 from ck_contract.derived import derive
 from ck_contract.errors import BagError, CkDriveError, ScenarioError
 from ck_contract.scenarios import iso230_2_cycle
@@ -222,6 +222,12 @@ def test_iso230_2_group_reproduces_the_hand_worked_example():
     assert result["iso230_2"]["runs"] == 3.0
     assert [row["target_m"] for row in result["iso230_2_targets"]] == targets
     json.dumps(result, allow_nan=False)
+    # the per-target table as printed: target 0.1 m, mean up 2, down 0, 2s up and down 2, B_i 2, R_i 6 µm
+    lines = format_summary(result).splitlines()
+    at = lines.index("iso230_2 per target (µm): target m, mean up, mean down, 2s up, 2s down, B_i, R_i")
+    assert [float(v) for v in lines[at + 1].split()] == pytest.approx([0.1, 2.0, 0.0, 2.0, 2.0, 2.0, 6.0])
+    assert [float(v) for v in lines[at + 2].split()] == pytest.approx([0.3, 6.0, 3.0, 4.0, 2.0, 3.0, 9.0])
+    assert [name for name, _ in figures(fake_bag(a, analysis=analysis), result)][-1] == "iso230_2"
 
 
 @pytest.mark.parametrize("analysis", [{"groups": ["speed"]}, {"groups": "tracking"},

@@ -654,6 +654,19 @@ def _unit(name: str) -> str:
     return next((unit for suffix, unit in _UNITS.items() if name.endswith(suffix)), "")
 
 
+def _iso_target_lines(rows: Sequence[Mapping[str, float]]) -> list[str]:
+    """The ISO 230-2 per-target table (µm), as the standard reports it: mean deviations ↑ and ↓,
+    their ±2 s, the reversal value B_i and the repeatability R_i at each target."""
+    if not rows:
+        return []
+    um = m.UM_PER_M
+    lines = ["iso230_2 per target (µm): target m, mean up, mean down, 2s up, 2s down, B_i, R_i"]
+    lines += [f"  {r['target_m']:8.4f} {r['mean_up_m'] * um:8.3f} {r['mean_down_m'] * um:8.3f} "
+              f"{2 * r['std_up_m'] * um:7.3f} {2 * r['std_down_m'] * um:7.3f} {r['reversal_m'] * um:7.3f} "
+              f"{r['repeatability_m'] * um:7.3f}" for r in rows]
+    return lines
+
+
 def format_summary(result: Mapping[str, Any]) -> str:
     """A short table of every computed metric, the run's identity and the notes."""
     lines = [
@@ -688,6 +701,7 @@ def format_summary(result: Mapping[str, Any]) -> str:
             whole = float(value).is_integer() and abs(value) < 1e12  # a count, or a round value
             shown = f"{value + 0.0:.0f}" if whole else f"{value:.4g}"
             lines.append(f"{group:<12} {name:<28} {shown:>12}  {_unit(name)}")
+    lines.extend(_iso_target_lines(result.get("iso230_2_targets", ())))
     lines.extend(f"change   step {c['step']} ({c['time_s']:g} s): {c['node']} {c['name']} {c['old']!r} -> {c['new']!r}"
                  for c in result.get("parameter_changes", ()))
     lines.extend(f"note: {note}" for note in result.get("notes", ()))
@@ -761,6 +775,11 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
     ax.set(xlabel="time (s)", ylabel="force on the carriage, +x (kN)", title=f"Forces, {title}")
     fig.legend(loc="outside lower center", ncols=2, fontsize="small")  # beside the data, never over it
     drawn.append(("forces", fig))
+    if result.get("iso230_2_targets"):
+        from ck_analysis.figures import iso230_2_deviations  # it draws on this module's band
+
+        drawn.append(("iso230_2", iso230_2_deviations({f"{result.get('drive', '')} drive":
+                                                       result["iso230_2_targets"]})))
     return drawn
 
 

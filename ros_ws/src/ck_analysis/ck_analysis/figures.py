@@ -111,6 +111,11 @@ def sensitivity_figure(sources: Mapping[str, Mapping[str, Any]], path: Path) -> 
 
 
 def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: Path) -> Path:
+    """:func:`iso230_2_deviations` written as PNG at ``path``."""
+    return save_figure(iso230_2_deviations(tables), path)
+
+
+def iso230_2_deviations(tables: Mapping[str, Sequence[Mapping[str, float]]]) -> Figure:
     """ISO 230-2 per target: mean deviation ↑ and ↓ with ±2 s bars (µm), one panel per drive, each
     on its own scale (one drive's deviations can be a hundred times another's).
 
@@ -134,4 +139,4 @@ def iso230_2_figure(tables: Mapping[str, Sequence[Mapping[str, float]]], path: P
         ax.set(ylabel="x̄ (µm), ±2 s", title=label)
         ax.legend(fontsize="small", loc="upper right")
     axes[-1].set_xlabel("target position (m)")
-    return save_figure(fig, path)
+    return fig
