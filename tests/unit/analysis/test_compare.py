@@ -86,3 +86,18 @@ def test_the_parameters_that_differ_are_listed_with_each_runs_value(tmp_path: Pa
 def test_one_bag_is_refused():
     with pytest.raises(ParameterError, match="two or more bags; got 1"):
         ckdrive.compare(["a.mcap"])
+
+
+@pytest.mark.parametrize(("paths", "labels"), [
+    (["b/reversal_disturbance_dual_direct_20261218T033611761142.mcap",
+      "b/reversal_disturbance_single_direct_20261218T033612000000.mcap"], ["dual…", "single…"]),
+    (["s/0702c0f1c2f63493f5bb6cae9a4bf8748f01f878fac00e68ceb4b6ed5b97d122.mcap",
+      "s/0997a8f059189872afdaf5c2ecb399fcc889274c015a30edaccde3e6a0534cfb.mcap"], ["0702c0f1…", "0997a8f0…"]),
+    (["x/dual.mcap", "y/single.mcap"], ["dual", "single"]),
+    (["x/run.mcap", "y/run.mcap"], ["run (1)", "run (2)"]),
+    (["x/step_a.mcap", "y/sine.mcap"], ["step_a", "sine"]),
+])
+def test_labels_are_short_and_tell_the_runs_apart(paths: list[str], labels: list[str]) -> None:
+    from ck_analysis.compare import labels_of
+
+    assert labels_of(paths) == labels

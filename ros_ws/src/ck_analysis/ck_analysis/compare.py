@@ -39,10 +39,42 @@ def metric_rows(result: Mapping[str, Any]) -> dict[str, float]:
     return rows
 
 
+LABEL_CHARS = 20
+"""Longest label (characters) before it is cut to a prefix that still tells the runs apart."""
+
+
 def labels_of(paths: Sequence[str | Path]) -> list[str]:
-    """A short label per bag: its file stem, with its position added where stems repeat."""
+    """A short label per bag, its file stem made short: the ``_``-separated parts every stem has at
+    the same place are left out (``step_dual_direct_<time>`` against ``step_single_direct_<time>``:
+    ``dual_<time>``, ``single_<time>``), a label still longer than :data:`LABEL_CHARS` is cut to the
+    fewest leading parts that no other label starts with (``dual…``, ``single…``), else to the
+    shortest prefix of 8 characters or more that none starts with (a study's 64-digit hashes: 8
+    digits), ``…`` marking the cut; the position is added where labels repeat. The
+    comparison's ``run N: label = bag`` lines give each bag in full."""
     stems = [Path(p).stem for p in paths]
-    return [s if stems.count(s) == 1 else f"{s} ({n + 1})" for n, s in enumerate(stems)]
+    parts = [stem.split("_") for stem in stems]
+    if len(parts) > 1 and len({len(p) for p in parts}) == 1:
+        keep = [i for i in range(len(parts[0])) if len({p[i] for p in parts}) > 1]
+        short = ["_".join(p[i] for i in keep) or stem for p, stem in zip(parts, stems, strict=True)]
+    else:
+        short = stems
+    labels = [_cut(label, [other for other in short if other != label]) for label in short]
+    return [s if labels.count(s) == 1 else f"{s} ({n + 1})" for n, s in enumerate(labels)]
+
+
+def _cut(label: str, others: Sequence[str]) -> str:
+    """``label`` cut as :func:`labels_of` says: at a ``_`` where that tells it apart, else at a character."""
+    if len(label) <= LABEL_CHARS:
+        return label
+    parts = label.split("_")
+    for n in range(1, len(parts)):
+        head = "_".join(parts[:n])
+        if len(head) <= LABEL_CHARS and not any(other.startswith(head) for other in others):
+            return head + "…"
+    for n in range(8, len(label)):
+        if not any(other.startswith(label[:n]) for other in others):
+            return label[:n] + "…"
+    return label
 
 
 def _difference(value: float | None, first: float | None) -> float | None:
@@ -120,7 +152,8 @@ def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> li
         ax.set(xlabel="time (s)", ylabel=ylabel, title=title)
         return fig, ax
 
-    error_fig, error_ax = axis("Positioning error x_tool − x_ref, ±15 µm band", "error (µm)")
+    error_fig, error_ax = axis("Positioning error x_tool − x_ref (dotted: ±15 µm, the paper's accuracy specification)",
+                                 "error (µm)")
     force_fig, force_ax = axis("Rack contact forces on the carriage (+x)", "force (kN)")
     preload_fig, preload_ax = axis("Preload: measured (solid) and commanded (dashed)", "preload (kN)")
     for label, s in signals.items():
@@ -134,14 +167,14 @@ def comparison_figures(signals: Mapping[str, RunSignals], plots_dir: Path) -> li
             preload_ax.plot(s.time_s, m.measured_preload_N(s.slave_mesh_force_N) * m.KN_PER_N, color=colour,
                             lw=0.9, label=f"{label}, measured")
         if s.preload_command_N is not None:
-            preload_ax.plot(s.time_s, s.preload_command_N * m.KN_PER_N, "--", color=colour, lw=0.9,
-                            label=f"{label}, commanded")
+            preload_ax.plot(s.time_s, s.preload_command_N * m.KN_PER_N, "--", color=colour, lw=1.6, zorder=3,
+                            label=f"{label}, commanded")  # on top, wider: where they agree it still shows
     draw_accuracy_band(error_ax)
     paths = []
     for name, fig, ax in (("error", error_fig, error_ax), ("forces", force_fig, force_ax),
                           ("preload", preload_fig, preload_ax)):
         if ax.lines:
-            ax.legend(fontsize="small")
+            fig.legend(fontsize="small", loc="outside lower center", ncols=2)  # beside the data, never over it
         paths.append(save_figure(fig, plots_dir / f"compare_{name}.png"))
     return paths
 
