@@ -97,3 +97,15 @@ def test_normal_draws_stay_in_their_band_and_match_its_moments() -> None:
     assert abs(x.mean() - 10.0) < 0.05
     # a normal truncated at ±3σ keeps 98.66 % of its variance: std = 2 · 0.9866^0.5 = 1.973
     assert abs(x.std() - 1.973) < 0.03
+
+
+def test_a_study_of_more_runs_than_the_cap_is_refused_before_any_is_planned() -> None:
+    from ck_analysis.study.spec import MAX_RUNS, plan, run_count
+
+    grid = parse_spec("drives: [dual, single]\nparameters: {master.position_gain_per_s: {values: [50, 70, 90]}}")
+    assert run_count(grid) == 6 and len(plan(grid)) == 6
+    huge = parse_spec("seed: 1\nsamples: 100000000\n"
+                      "parameters: {carriage.mass_kg: {uniform: {low: 9500.0, high: 10500.0}}}")
+    assert run_count(huge) == 100_000_000 > MAX_RUNS
+    with pytest.raises(CkDriveError, match=r"100000000 runs .*; allowed: at most 100000$"):
+        plan(huge)  # at once: 1e8 draws would take hours

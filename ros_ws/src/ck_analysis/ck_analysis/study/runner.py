@@ -94,7 +94,7 @@ def run_study(
     workers = default_workers() if workers is None else workers
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ParameterError(f"workers = {workers!r}; allowed: an integer >= 1")
-    cases = plan(spec)
+    cases = plan(spec, show_progress)
     client = engines.connect(scheduler) if scheduler is not None else None  # before anything is written
     try:
         result = _run_planned(spec, cases, out_dir, bags, client, workers, show_progress, plots)

@@ -32,6 +32,8 @@ import dataclasses
 import hashlib
 import itertools
 import json
+import math
+import sys
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -229,14 +231,34 @@ def case_axes(spec: StudySpec) -> list[tuple[str, str, str]]:
     return out
 
 
-def plan(spec: StudySpec) -> list[Case]:
-    """Every run of ``spec``, resolved and hashed, in plan order. Raises :class:`CkDriveError`
-    naming the run and the values of a run that does not resolve (a failed cross-check)."""
+MAX_RUNS = 100_000
+"""Most runs a study may plan (about a day of the 10 s scenario on 2 workers; a day and more of planning
+beyond it): a larger one is refused before anything is planned."""
+
+
+def run_count(spec: StudySpec) -> int:
+    """How many runs ``spec`` plans: the case axes times the grid's points times the samples."""
+    return len(case_axes(spec)) * math.prod(len(v.values) for v in spec.grid.values()) * spec.samples
+
+
+def plan(spec: StudySpec, show_progress: bool = False) -> list[Case]:
+    """Every run of ``spec``, resolved and hashed, in plan order (``show_progress``: a progress bar
+    on stderr: planning resolves and checks every run, milliseconds each). Raises
+    :class:`CkDriveError` naming the run and the values of a run that does not resolve (a failed
+    cross-check), and for more runs than :data:`MAX_RUNS`."""
+    from tqdm import tqdm
+
+    total = run_count(spec)
+    if total > MAX_RUNS:
+        raise CkDriveError(f"study {spec.source}: {total} runs ({len(case_axes(spec))} cases x "
+                           f"{total // len(case_axes(spec)) // spec.samples} grid points x {spec.samples} samples); "
+                           f"allowed: at most {MAX_RUNS}")
     grid = spec.grid
     points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*(v.values for v in grid.values()))]
     samples = [draws(spec, i) for i in range(spec.samples)]
     cases: list[Case] = []
-    with tempfile.TemporaryDirectory(prefix="ckdrive-study-plan-") as folder:
+    bar = tqdm(total=total, unit="run", desc="planning", file=sys.stderr, disable=not show_progress, leave=False)
+    with bar, tempfile.TemporaryDirectory(prefix="ckdrive-study-plan-") as folder:
         stand_in = Path(folder) / "plan.mcap"  # prepare checks a bag path; each run gets its own later
         for scenario, drive, strategy in case_axes(spec):
             arguments, case_values = _case_overrides(scenario, drive, strategy)
@@ -251,4 +273,5 @@ def plan(spec: StudySpec) -> list[Case]:
                     raise CkDriveError(f"study {spec.source}: run {len(cases)} ({where}): {exc}") from None
                 ordered = {name: values[name] for name in spec.parameters}
                 cases.append(Case(len(cases), scenario, drive, strategy, sample, ordered, run, content_hash(run)))
+                bar.update(1)
     return cases
