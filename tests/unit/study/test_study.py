@@ -251,5 +251,5 @@ def test_ctrl_c_while_the_pool_starts_ends_the_study_on_one_line(tmp_path: Path,
         study.kill()
         study.wait()
     lines = [line for line in (seen + rest).decode().replace("\r", "\n").splitlines()
-             if line.strip() and not line.startswith("study:")]
+             if line.strip() and not line.startswith(("study:", "planning:"))]
     assert study.returncode == 128 + signal.SIGINT and lines == ["error: interrupted by SIGINT"], lines
