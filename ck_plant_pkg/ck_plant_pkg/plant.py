@@ -21,6 +21,7 @@ from ck_plant_pkg.error_sources import elastic_error_m, quantise_m, temperature_
 from ck_plant_pkg.layout import STATE_NAMES
 from ck_plant_pkg.parameters import parameter_array
 from ck_plant_pkg.sensors import BedThermometer, ScaleError
+from ck_plant_pkg.setpoint_filter import SetpointFilter
 
 __all__ = ["STATE_NAMES", "DrivePlant", "PlantOutputs"]
 
@@ -94,6 +95,7 @@ class DrivePlant:
             float(params["thermal.sensor_time_constant_s"]), float(params["thermal.sensor_noise_K"]),
             float(params["thermal.sensor_resolution_K"]), seed, self._period_s,
         )
+        self._setpoint_filter = SetpointFilter.from_params(params)  # None: off
         self._work = np.zeros(layout.WORK_SHAPE)
         self.state = np.zeros(layout.N_STATES)
         self.step = 0
@@ -133,6 +135,8 @@ class DrivePlant:
                 f"allowed: <= {limit_N:.0f} N"
             )
         _kernels.rest_state(self.state, x0_m, master_preload_N, p)
+        if self._setpoint_filter is not None:  # at rest on the holding torque the command then equals
+            self._setpoint_filter.reset(float(self.state[layout.Y_TAU_M]))
         self.step = 0
         self._cutting_force_N = 0.0
         self._thermometer.reset(self.bed_temperature_C(0.0))
@@ -146,14 +150,19 @@ class DrivePlant:
             raise ValueError(f"step k = {k!r} but the plant state is at step {self.step}; allowed: k = {self.step}")
 
     def advance(self, master_torque_cmd_Nm: float, slave_torque_cmd_Nm: float, cutting_force_N: float, k: int) -> None:
-        """Integrate ``[t_k, t_{k+1}]`` with the torque commands (Nm) and cutting force (N) held.
+        """Integrate ``[t_k, t_{k+1}]`` with the torque commands (Nm) and cutting force (N) held,
+        the master's through the drive's current-setpoint filter when one is set
+        (:mod:`ck_plant_pkg.setpoint_filter`).
 
         The slave command is ignored by a single drive. Raises :class:`SimulationDiverged`
         when a state becomes NaN/Inf or a position leaves ``protection.state_limit_m``.
         """
         self._check_step(k)
+        master_Nm = float(master_torque_cmd_Nm)
+        if self._setpoint_filter is not None:  # the drive's current-setpoint filter
+            master_Nm = self._setpoint_filter.step(master_Nm)
         bad = _kernels.rk4_advance(
-            self.state, float(master_torque_cmd_Nm), float(slave_torque_cmd_Nm), float(cutting_force_N),
+            self.state, master_Nm, float(slave_torque_cmd_Nm), float(cutting_force_N),
             self._p, self._period_s, self._substeps, self._work,
         )
         self._thermometer.advance(self.bed_temperature_C(time_s(k, self._period_s)))

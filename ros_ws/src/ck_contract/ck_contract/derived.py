@@ -146,6 +146,12 @@ def cross_check(p: Mapping[str, float | int | str | bool]) -> None:
             f"integration step of {dt_sub:.3g} s, too long for the plant's fastest mode ({rate:.4g} rad/s); "
             f"allowed: control.period_s / plant.substeps <= {RK4_STABILITY_LIMIT / rate:.3g} s"
         )
+    nyquist_Hz = 0.5 / float(p["control.period_s"])
+    if float(p["servo.setpoint_filter_Hz"]) >= nyquist_Hz:
+        raise ParameterError(
+            f"servo.setpoint_filter_Hz = {p['servo.setpoint_filter_Hz']!r} at control.period_s = "
+            f"{p['control.period_s']!r}; allowed: 0 (off) or below the Nyquist frequency {nyquist_Hz:g} Hz"
+        )
     pace = float(p["lockstep.pace"])
     if pace > 0 and float(p["control.period_s"]) / pace > MAX_PACED_STEP_S:
         raise ParameterError(

@@ -33,7 +33,8 @@ PACING: tuple[str, ...] = ("lockstep.pace", "lockstep.on_deadline_miss")
 NODE_PARAMETERS: dict[str, tuple[str, ...]] = {
     t.PLANT_NODE: (
         *LOCKSTEP, *PACING, *DRIVE_TRAIN, *PRELOAD_START, "plant.substeps", "motor.viscous_Nms_per_rad",
-        "servo.natural_freq_Hz", "servo.damping_ratio", "gear.stiffness_model", "gear.fourier_harmonics",
+        "servo.natural_freq_Hz", "servo.damping_ratio", "servo.setpoint_filter_Hz", "servo.setpoint_filter_damping",
+        "servo.setpoint_filter_depth", "gear.stiffness_model", "gear.fourier_harmonics",
         "gear.pinion_spacing_m", "rack.pitch_error_amplitude_m", "rack.cumulative_pitch_error_m_per_m",
         "carriage.structure_stiffness_N_per_m", "friction.mu", "friction.drag_N", "friction.breakaway_ratio",
         "friction.breakaway_velocity_m_s", "friction.viscous_Ns_per_m", "thermal.expansion_per_K",

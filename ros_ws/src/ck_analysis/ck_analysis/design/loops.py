@@ -37,11 +37,12 @@ import control
 from ck_analysis.design.control_laws import baseline_law, disturbance_observer, dual_feedback, master_law, slave_law
 from ck_analysis.design.plant_model import sampled_plant
 from ck_master_ctrl_pkg.master_law import single_cascade_params
+from ck_plant_pkg.setpoint_filter import SetpointFilter
 
 Params = Mapping[str, float | int | str | bool]
 
 LOOP_BREAKS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "torque": ("tau_m_cmd", ("plant_d",)),
+    "torque": ("tau_m_cmd", ("plant_d", "setpoint_filter")),  # the drive's input: its filter's when set
     "position": ("x", ("master",)),
     "scale": ("x", ("master", "dob", "dual_feedback")),
     "speed": ("w_m", ("master",)),
@@ -61,11 +62,19 @@ def drive_blocks(p: Params, feed_sign: int = 0) -> list[control.StateSpace]:
     """Plant and control-law blocks of the drive in ``control.drive`` mode (single: the master's cascade
     with the one-motor gains, no observer; single_pid: the paper's baseline PID)."""
     plant = sampled_plant(p, feed_sign)
+    drive = [plant]
+    setpoint_filter = SetpointFilter.from_params(p)
+    if setpoint_filter is not None:  # in the drive: the laws (and the DOB) read the command before it
+        b0, b1, b2, a1, a2 = setpoint_filter.coefficients
+        filter_ss = control.ss(control.tf([b0, b1, b2], [1.0, a1, a2], float(p["control.period_s"])))
+        drive = [_rename_input(plant, "tau_m_cmd", "tau_m_filtered"),
+                 control.ss(filter_ss.A, filter_ss.B, filter_ss.C, filter_ss.D, filter_ss.dt, inputs=["tau_m_cmd"],
+                            outputs=["tau_m_filtered"], name="setpoint_filter")]
     if p["control.drive"] == "single_pid":
-        return [plant, baseline_law(p)]
+        return [*drive, baseline_law(p)]
     if p["control.drive"] == "single":
-        return [plant, _rename_input(master_law(single_cascade_params(p)), "x", "x_fb"), dual_feedback(p)]
-    return [plant, master_law(p), slave_law(p), disturbance_observer(p)]
+        return [*drive, _rename_input(master_law(single_cascade_params(p)), "x", "x_fb"), dual_feedback(p)]
+    return [*drive, master_law(p), slave_law(p), disturbance_observer(p)]
 
 
 def closed_loop(p: Params, inputs: Sequence[str], outputs: Sequence[str], feed_sign: int = 0,

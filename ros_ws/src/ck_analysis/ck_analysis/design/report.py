@@ -135,6 +135,7 @@ def _setpoint_filter_check(p: Params) -> dict[str, Any]:
     """What a current-setpoint band-stop (:mod:`ck_analysis.design.setpoint_filter`) does to the
     torque-command break: the filter's closed-form checks and the break's margins with it, also with a
     speed integral :data:`INTEGRAL_STRETCH` times longer."""
+    p = {**p, "servo.setpoint_filter_Hz": 0.0}  # the drive without a filter of its own, and this band-stop
     notch = band_stop(p)
     slow_integral = {**p, "master.speed_integral_time_s": INTEGRAL_STRETCH * float(p["master.speed_integral_time_s"])}
     d = derive(p)
@@ -175,12 +176,16 @@ def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any], p: Params) ->
         parts.append(f"{' and '.join(below)} below the first mode ({first_mode:.0f} Hz), in the speed loop's band, "
                      "where the speed PI, the position P and the slave coupling take the phase")
     notch, slow = check["torque_break"], check["torque_break_slow_integral"]
-    text = (f"not met: {'; '.join(parts)}"
-            f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "
-            f"{check['depth']:g}) would leave GM {_f(notch['gain_margin_dB'], '.1f')} dB, PM "
-            f"{_f(notch['phase_margin_deg'], '.0f')}° at {_f(notch['crossover_Hz'], '.0f')} Hz "
-            f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer speed integral "
-            "time), so no filter is built")
+    text = f"not met: {'; '.join(parts)}"
+    if float(p["servo.setpoint_filter_Hz"]) > 0.0:
+        centre_Hz = float(p["servo.setpoint_filter_Hz"])
+        text += f"; these margins hold the drive's {centre_Hz:g} Hz current-setpoint band-stop (servo.setpoint_*)"
+    else:
+        text += (f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "
+                 f"{check['depth']:g}) would leave GM {_f(notch['gain_margin_dB'], '.1f')} dB, PM "
+                 f"{_f(notch['phase_margin_deg'], '.0f')}° at {_f(notch['crossover_Hz'], '.0f')} Hz "
+                 f"({_f(slow['phase_margin_deg'], '.0f')}° with a {INTEGRAL_STRETCH:g} times longer speed integral "
+                 f"time), so the defaults set none (try one: --set servo.setpoint_filter_Hz={check['band_stop_Hz']:g})")
     fraction = speed_crossover_fraction_of(p)
     if math.isclose(fraction, TARGETS.speed_crossover_fraction or math.nan, rel_tol=BINDING_TOLERANCE):
         text += (f"; the speed crossover is fixed at {TARGETS.speed_crossover_fraction} x first mode because the "

@@ -22,6 +22,9 @@
     servo:
       natural_freq_Hz: 600.0      # torque-loop (current loop) bandwidth of a 1FT7 drive, second-order lag (paper §4.1)
       damping_ratio: 0.7          # paper §4.1 servo model damping
+      setpoint_filter_Hz: 0.0     # current-setpoint band-stop on the master's torque command, centre (SINAMICS filter type, REF §5); 0: off. ckdrive design computes what 120 Hz does to the torque break
+      setpoint_filter_damping: 0.3  # its denominator damping: the width of the stop band
+      setpoint_filter_depth: 0.2  # its gain at the centre (numerator / denominator damping)
     reducer:
       ratio: 50.0                 # two-stage planetary; 50 keeps thrust + preload under Mmax (REF §2 warning)
       efficiency: 0.95            # WITTENSTEIN SP+ class (REF §2)
