@@ -19,7 +19,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,9 @@ from ck_analysis.table import Table, bag_table, check_export_path
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
 from ck_drive.runner import RunOutcome
 from ck_drive.user_nodes import NodeClasses
+
+if TYPE_CHECKING:
+    from ck_analysis.study.runner import StudyResult  # a study's imports are only needed by one
 
 
 @dataclass(frozen=True)
@@ -198,6 +201,20 @@ def export(bag: str | Path, path: str | Path, fmt: str = "csv", topics: Sequence
     ``.parquet`` as ``fmt`` says; a file there is replaced) as ``csv`` or ``parquet``."""
     check_export_path(path, fmt)
     return bag_table(read_bag(bag), topics).write(path, fmt)
+
+
+def study(spec: str | Path, out_dir: str | Path, *, bags: bool = True, scheduler: str | None = None,
+          workers: int | None = None, progress: bool = False) -> StudyResult:
+    """Run the study file ``spec`` (YAML, docs/studies.md) into ``out_dir`` as ``ckdrive study``
+    does: the results table, ``summary.json``, the figures and, with ``bags``, a bag per run. On
+    the local pool of ``workers`` processes (default: the CPUs) or on the Dask scheduler at
+    ``scheduler`` (``tcp://HOST:8786``, or a ``LocalCluster``'s ``scheduler_address``), not both.
+    A folder that holds the table already is resumed: only the runs it lacks are run."""
+    from ck_analysis.study.runner import run_study
+    from ck_analysis.study.spec import load_spec
+
+    return run_study(load_spec(spec), Path(out_dir), bags=bags, scheduler=scheduler, workers=workers,
+                     show_progress=progress)
 
 
 def scenarios() -> dict[str, str]:

@@ -2,12 +2,13 @@
 
 :func:`run` a scenario and get a :class:`RunResult`; :func:`analyze` a bag into an
 :class:`Analysis` (metrics, signals, a table with units in the column names); :func:`design`
-checks; :func:`compare` bags; :func:`export` one as CSV or Parquet. A node of your own replaces
+checks; :func:`compare` bags; :func:`export` one as CSV or Parquet; :func:`study` runs a grid
+or Monte Carlo study. A node of your own replaces
 one of ours in ``run(..., executor="composed", nodes={"master": MyMaster})``: subclass
 :class:`LockstepNode` (``ck_contract.wiring`` lists each role's inputs and outputs).
 """
 
-from ck_analysis.api import Analysis, RunResult, analyze, compare, design, export, run, scenarios
+from ck_analysis.api import Analysis, RunResult, analyze, compare, design, export, run, scenarios, study
 from ck_analysis.compare import format_comparison
 from ck_analysis.table import Table
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
@@ -18,5 +19,5 @@ from ck_drive.version import __version__
 __all__ = [
     "Analysis", "BagError", "CkDriveError", "LockstepNode", "NodeFailure", "ParameterError", "RunFailed", "RunResult",
     "ScenarioError", "Table", "__version__", "analyze", "compare", "design", "export", "format_comparison", "run",
-    "scenarios",
+    "scenarios", "study",
 ]
