@@ -46,11 +46,10 @@ class SetpointFilter:
     def from_params(cls, params: Mapping[str, float | int | str | bool]) -> SetpointFilter | None:
         """The filter ``params`` set (``servo.setpoint_filter_*``), or None when it is off."""
         centre_Hz = float(params["servo.setpoint_filter_Hz"])
+        damping, depth = float(params["servo.setpoint_filter_damping"]), float(params["servo.setpoint_filter_depth"])
         if centre_Hz == 0.0:
             return None
-        return cls(band_stop_coefficients(float(params["control.period_s"]), centre_Hz,
-                                          float(params["servo.setpoint_filter_damping"]),
-                                          float(params["servo.setpoint_filter_depth"])))
+        return cls(band_stop_coefficients(float(params["control.period_s"]), centre_Hz, damping, depth))
 
     def reset(self, command_Nm: float) -> None:
         """Steady state at a constant command (the output equals it: DC gain 1)."""
