@@ -16,7 +16,7 @@ def _rules(**overrides: object) -> dict:
 
 def test_the_bounds_are_their_closed_forms_and_the_defaults_meet_every_rule() -> None:
     p = load()
-    friction = 0.003 * 10_000.0 * 9.81 + 500.0  # μ m g + drag
+    friction = 0.003 * 10_000.0 * 9.80665 + 500.0  # μ m g + drag, standard gravity as in the plant
     rules = _rules()
     assert rules["friction"].bound_N == pytest.approx(friction)
     assert rules["acceleration"].bound_N == pytest.approx(10_000.0 * ACCEL_M_S2 + friction)

@@ -26,11 +26,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ck_contract.derived import derive, preload_cap_N
+from ck_contract.derived import derive, initial_preload_N
 from ck_contract.scenarios import ACCEL_M_S2, DESIGN_THRUST_N
+from ck_plant_pkg.friction_levels import coulomb_force_N
 
 Params = Mapping[str, float | int | str | bool]
-G_M_S2 = 9.81
 ADAPTIVE = ("adaptive", "acceleration_aware")
 
 
@@ -49,17 +49,11 @@ class PreloadRule:
         return self.value_N >= self.bound_N if self.at_least else self.value_N <= self.bound_N
 
 
-def preload_floor_N(p: Params) -> float:
-    """The least preload the strategy holds at rest (N), capped as the slave caps it."""
-    constant = p["slave.preload_strategy"] in ("fixed", "load_release")
-    return min(float(p["slave.preload_fixed_N" if constant else "slave.preload_min_N"]), preload_cap_N(p))
-
-
 def preload_rules(p: Params) -> list[PreloadRule]:
     """The four rules of the module text for the dual drive of ``p``."""
     d = derive(p)
-    floor = preload_floor_N(p)
-    friction = float(p["friction.mu"]) * float(p["carriage.mass_kg"]) * G_M_S2 + float(p["friction.drag_N"])
+    floor = initial_preload_N(p)  # what the strategy holds at rest, capped as the slave caps it
+    friction = coulomb_force_N(p)
     acceleration = float(p["carriage.mass_kg"]) * ACCEL_M_S2  # through the mesh: the carriage's mass only
     strategy = str(p["slave.preload_strategy"])
     in_cut = max(floor, float(p["slave.preload_ratio"]) * DESIGN_THRUST_N) if strategy in ADAPTIVE else floor

@@ -177,8 +177,8 @@ def _torque_reason(m: Mapping[str, Any], check: Mapping[str, Any], p: Params) ->
                      "where the speed PI, the position P and the slave coupling take the phase")
     notch, slow = check["torque_break"], check["torque_break_slow_integral"]
     text = f"not met: {'; '.join(parts)}"
-    if float(p["servo.setpoint_filter_Hz"]) > 0.0:
-        centre_Hz = float(p["servo.setpoint_filter_Hz"])
+    centre_Hz = float(p["servo.setpoint_filter_Hz"])
+    if centre_Hz > 0.0:
         text += f"; these margins hold the drive's {centre_Hz:g} Hz current-setpoint band-stop (servo.setpoint_*)"
     else:
         text += (f"; a current-setpoint band-stop at {check['band_stop_Hz']:g} Hz (SINAMICS filter type, depth "

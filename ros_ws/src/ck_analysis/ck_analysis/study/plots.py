@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from ck_analysis.png import save_figure
-from ck_analysis.study.effects import SAME_VALUE_RELATIVE
+from ck_analysis.study.effects import same_values
 from ck_analysis.study.spec import StudySpec
 from ck_analysis.study.summary import case_label, case_of, cases, column, numeric_parameters
 
@@ -40,12 +40,11 @@ def _label(case_summary: dict[str, Any]) -> str:
 
 def histogram_edges(values: np.ndarray, bins: int = HIST_BINS) -> np.ndarray:
     """Bin edges shared by every case of a histogram: ``bins`` equal bins over the values' range, or
-    one bar around them when they differ by no more than :data:`SAME_VALUE_RELATIVE` of their
-    magnitude (a metric a parameter does not act on, up to floating-point noise)."""
+    one bar around them when they are one value up to floating-point noise
+    (:func:`ck_analysis.study.effects.same_values`: a metric a parameter does not act on)."""
     lo, hi = float(values.min()), float(values.max())
-    magnitude = max(abs(lo), abs(hi))
-    if hi - lo <= SAME_VALUE_RELATIVE * magnitude:
-        half = max(1e-3 * magnitude, 1e-12)
+    if same_values(values):
+        half = max(1e-3 * max(abs(lo), abs(hi)), 1e-12)
         return np.array([lo - half, hi + half])
     return np.linspace(lo, hi, bins + 1)
 
