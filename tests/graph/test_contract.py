@@ -115,6 +115,33 @@ def test_an_outside_master_from_the_contract_runs_the_scenario(tmp_path: Path) -
     assert max(abs(x) for x in recorded) > 0.0
 
 
+class FallsSilentMaster(HoldPositionMaster):
+    """The contract's master that stops publishing after ``SILENT_AFTER_STEPS`` steps and stays
+    alive (a node hung in its own code): no exit, no error line, no stopped process to see."""
+
+    SILENT_AFTER_STEPS = 50
+
+    def on_state(self, msg: JointState) -> None:
+        if len(self.torques_Nm) < self.SILENT_AFTER_STEPS:
+            super().on_state(msg)
+
+
+def test_an_outside_node_that_falls_silent_is_named_not_the_nodes_that_waited_for_it(tmp_path: Path) -> None:
+    """The nodes waiting for the silent master fail on lockstep.timeout_s; the run names the
+    master, whose topics the recorder holds the fewest messages of, and what the waiting node said."""
+    bag = tmp_path / "silent.mcap"
+    code, output, master = run_with_outside_master(bag, FallsSilentMaster, "--set", "lockstep.timeout_s=2")
+    assert code == 1, output
+    error, = (line for line in output.splitlines() if line.startswith("error:"))
+    assert error.startswith("error: run failed: node 'master' failed: its output went missing first (recorded: "), \
+        error
+    assert f"after {FallsSilentMaster.SILENT_AFTER_STEPS} messages); node " in error, error
+    assert re.search(r"node '\w+' reported: waited \d+\.\d s for step 50: no message on 'master/torque_command' "
+                     r"\(from 'master'\)", error), error
+    assert run_status(bag)["complete"] == "false"
+    assert len(master.torques_Nm) == FallsSilentMaster.SILENT_AFTER_STEPS
+
+
 class WrongTorqueMaster(HoldPositionMaster):
     """A master of one's own whose torque publisher is not the contract's: ``msg_type`` with ``qos``."""
 

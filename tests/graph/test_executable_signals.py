@@ -15,6 +15,7 @@ import pytest
 from helpers import run_status
 
 from ck_analysis.bag import read_bag
+from ck_contract.lockstep_node import failed_waiting
 from ck_contract.params import default_params_path
 from ck_drive.domains import DomainLease
 
@@ -99,6 +100,7 @@ def test_a_node_started_in_the_root_namespace_says_where_the_graph_runs(tmp_path
     assert done.returncode == 1
     error, = (line for line in done.stderr.splitlines() if line.startswith("error:"))
     assert "still waiting after lockstep.start_timeout_s = 2 s" in error
+    assert failed_waiting(error.removeprefix("error: node 'dob' failed: "))  # the launcher reads it so
     assert error.endswith("(this node runs in the root namespace '/'; the launcher and the launch file run the "
                           "graph in '/ck': -r __ns:=/ck)")
 

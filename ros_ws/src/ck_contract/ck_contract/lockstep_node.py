@@ -62,6 +62,17 @@ WAIT_QUIET_S = 1.0
 comes together at once logs nothing."""
 
 
+WAITING_REASONS = ("still waiting after ", "waited ")
+"""How the reason of a node that failed waiting for another node's input begins (start barrier,
+then a step: :meth:`LockstepNode.check_timeout`)."""
+
+
+def failed_waiting(reason: str) -> bool:
+    """True when a node's failure ``reason`` says it waited for another node's input, rather than
+    naming a fault of its own (a trip, a refused message, a defect)."""
+    return reason.startswith(WAITING_REASONS)
+
+
 class NodeFailure(CkDriveError):
     """A node stopped: carries the node name and the reason."""
 

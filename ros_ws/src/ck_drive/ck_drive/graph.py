@@ -28,7 +28,7 @@ from ck_contract import params as params_mod
 from ck_contract import topics as t
 from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
-from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure
+from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure, failed_waiting
 from ck_contract.log_dir import use_log_dir
 from ck_contract.topics import NAMESPACE, resolved
 from ck_drive.bag_writer import BagWriter
@@ -382,15 +382,16 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 code = child.poll()
                 if code == 0 or (code is None and not reported_error(logs[role])):
                     continue
-                own = last_error_line(logs[role])
+                own = last_error_line(logs[role]).removeprefix(f"node {role!r} failed: ")
                 culprit = first_missing_node(recorder)
-                if code is None and culprit not in (None, role) and (
+                if code is None and failed_waiting(own) and culprit not in (None, role) and (
                         culprit not in children or children[culprit].poll() is None):
                     # The reporter waited for a node that stopped publishing: name that node first.
+                    # (A node that names a fault of its own is the culprit, whatever the recorder
+                    # has not received yet of the others' last step.)
                     raise NodeFailure(culprit, f"its output went missing first (recorded: "
                                                f"{recorder.quiet_topics()}); node {role!r} reported: {own}")
                 state = "has not exited yet" if code is None else describe_exit(code)
-                own = own.removeprefix(f"node {role!r} failed: ")  # its own error names it already
                 if own:
                     raise NodeFailure(role, f"{own} (process {child.pid} {state})")
                 outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
