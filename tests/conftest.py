@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import os
+import time
 
 import pytest
 
+from ck_drive import shm_sweep
 from ck_drive.domains import DomainLease
 
 
@@ -22,6 +24,15 @@ def own_ros_domain():
         else:
             os.environ[k] = v
     lease.release()
+
+
+@pytest.fixture(autouse=True)
+def no_shared_memory_left():
+    """Node processes a test kills on purpose (started by hand, not by the launcher, which sweeps
+    after its own) leave Fast DDS files in /dev/shm; the next tests would open their ports."""
+    since_s = time.time() - 1.0
+    yield
+    shm_sweep.sweep(since_s)
 
 
 @pytest.fixture

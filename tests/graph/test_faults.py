@@ -13,6 +13,12 @@ import pytest
 from helpers import CKDRIVE, alive, launched, run_env, run_status, wait_for_nodes
 
 from ck_analysis.bag import read_bag
+from ck_drive.shm_sweep import FAST_DDS_FILE, SHM_DIR
+
+
+def fast_dds_files() -> set[str]:
+    """The Fast DDS files in /dev/shm now."""
+    return {path.name for path in SHM_DIR.iterdir() if FAST_DDS_FILE.match(path.name)}
 
 
 def check_incomplete_bag(bag: Path, reason_has: str) -> None:
@@ -28,7 +34,9 @@ def check_incomplete_bag(bag: Path, reason_has: str) -> None:
 
 @pytest.mark.parametrize("victim", ["master_node", "plant_node"])
 def test_kill_9_of_a_node_stops_the_run_and_names_it(tmp_path: Path, victim: str) -> None:
+    """... and removes the shared-memory files the killed process could not (a clean run leaves none)."""
     bag = tmp_path / "run.mcap"
+    shm_before = fast_dds_files()
     with launched(bag) as launcher:
         kids = wait_for_nodes(launcher, bag)
         pid = next(p for p, name in kids.items() if name.startswith(victim[:15]))
@@ -43,6 +51,8 @@ def test_kill_9_of_a_node_stops_the_run_and_names_it(tmp_path: Path, victim: str
         assert "Traceback" not in err
         check_incomplete_bag(bag, "SIGKILL")
         assert not any(alive(p) for p in kids), "no process of the run is left"
+        assert fast_dds_files() - shm_before == set()
+        assert "Fast DDS shared-memory files that node processes which did not end cleanly left" in err, err
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

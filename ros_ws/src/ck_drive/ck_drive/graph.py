@@ -31,6 +31,7 @@ from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure, failed_waiting
 from ck_contract.log_dir import use_log_dir
 from ck_contract.topics import NAMESPACE, resolved
+from ck_drive import shm_sweep
 from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
 from ck_drive.interrupts import RunInterrupted
@@ -349,11 +350,17 @@ def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float,
             f"the run waits lockstep.start_timeout_s = {start_timeout_s:g} s")
 
 
+SHM_CLOCK_SLACK_S = 1.0
+"""The files a run sweeps are those made from this long before it started on (s): the kernel
+stamps a file with a coarser clock than ``time.time``."""
+
+
 def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     """One OS process per model node (as the launch file lists them), recorder here; returns steps completed."""
     run = GraphRun(spec, writer, progress)
     children: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
+    since_s = time.time() - SHM_CLOCK_SLACK_S
     try:
         plan = launch_plan(spec.params, spec.external, spec.launch_file, run.params_path, spec.bag_path)
         env = {**os.environ, **run.lease.env()}
@@ -426,6 +433,10 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     finally:
         stop_children(children)
         run.close()
+        left = shm_sweep.sweep(since_s)
+        if left:
+            print(f"removed {len(left)} Fast DDS shared-memory files that node processes which did not end "
+                  f"cleanly left in {shm_sweep.SHM_DIR}", file=sys.stderr, flush=True)
 
 
 def is_stopped(pid: int) -> bool:

@@ -1,0 +1,81 @@
+"""The Fast DDS shared-memory files that node processes which did not end cleanly leave in
+``/dev/shm``, and their removal.
+
+Fast DDS's shared-memory transport keeps, per participant, a segment (``fastrtps_<id>`` and its
+``_el`` lock file) and, per port, a ring (``fastrtps_port<N>``, its ``_el``/``_sl`` lock files and
+the named semaphore ``sem.fastrtps_port<N>_mutex``). A participant that ends cleanly removes what
+no other process still uses; one that is killed (SIGKILL, or a stop past its grace) leaves them
+all, and later participants open the same port numbers again (the low ports are shared by every
+domain). A segment or port is left over when no process maps any of its files or holds one open:
+Fast DDS maps segments and rings while it uses them and keeps their lock files open, so
+``/proc/<pid>/maps`` and ``/proc/<pid>/fd`` show every live user (of the processes this user may
+read: the files of other users are theirs, and the sweep skips them). A port's semaphore is open
+only while the port is locked, so it is judged with its port, never alone.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+SHM_DIR = Path("/dev/shm")
+FAST_DDS_FILE = re.compile(r"^(?:sem\.)?(fastrtps_(?:port\d+|[0-9a-z]{16}))(?:_el|_sl|_mutex)?$")
+"""The names Fast DDS's shared-memory transport gives its files; group 1 is the segment or port
+the file belongs to."""
+
+
+def files_in_use(shm_dir: Path = SHM_DIR) -> set[str]:
+    """Names of the files in ``shm_dir`` that a process this user can read maps or holds open."""
+    prefix = f"{shm_dir}/"
+    used: set[str] = set()
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            maps = (proc / "maps").read_text(encoding="utf-8", errors="replace")
+            fds = [os.readlink(fd) for fd in (proc / "fd").iterdir()]
+        except OSError:  # gone meanwhile, or not this user's to read
+            continue
+        used.update(line.split(prefix, 1)[1].split()[0] for line in maps.splitlines() if prefix in line)
+        used.update(target[len(prefix):] for target in fds if target.startswith(prefix))
+    return used
+
+
+def sweep(since_s: float, shm_dir: Path = SHM_DIR) -> list[str]:
+    """Remove the Fast DDS segments and ports of ``shm_dir`` that this user owns, that one of
+    their files was made at or after ``since_s`` (seconds since the epoch: what a run's own
+    processes made) and that no process uses any more (none of their files mapped or open: a
+    port's semaphore is opened only while it is locked, so it goes with its port); returns the
+    names of the files removed, sorted."""
+    uid = os.getuid()
+    owners: dict[str, list[str]] = {}
+    recent: set[str] = set()
+    try:
+        entries = list(os.scandir(shm_dir))
+    except OSError:
+        return []
+    for entry in entries:
+        match = FAST_DDS_FILE.match(entry.name)
+        try:
+            stat = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if match and stat.st_uid == uid:
+            owners.setdefault(match.group(1), []).append(entry.name)
+            if stat.st_ctime >= since_s:
+                recent.add(match.group(1))
+    if not recent:
+        return []
+    used = files_in_use(shm_dir)
+    removed = []
+    for owner in recent:
+        if any(name in used for name in owners[owner]):
+            continue
+        for name in owners[owner]:
+            try:
+                (shm_dir / name).unlink()
+            except OSError:
+                continue
+            removed.append(name)
+    return sorted(removed)
