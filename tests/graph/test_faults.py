@@ -52,7 +52,6 @@ def test_kill_9_of_a_node_stops_the_run_and_names_it(tmp_path: Path, victim: str
         check_incomplete_bag(bag, "SIGKILL")
         assert not any(alive(p) for p in kids), "no process of the run is left"
         assert fast_dds_files() - shm_before == set()
-        assert "Fast DDS shared-memory files that node processes which did not end cleanly left" in err, err
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -433,10 +433,7 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
     finally:
         stop_children(children)
         run.close()
-        left = shm_sweep.sweep(since_s)
-        if left:
-            print(f"removed {len(left)} Fast DDS shared-memory files that node processes which did not end "
-                  f"cleanly left in {shm_sweep.SHM_DIR}", file=sys.stderr, flush=True)
+        shm_sweep.sweep(since_s)  # as a run removes its other temporary files: without a word
 
 
 def is_stopped(pid: int) -> bool:
