@@ -18,6 +18,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from ck_analysis import drive_cost as dc
+from ck_analysis import friction_id as fid
 from ck_analysis import iso230_2
 from ck_analysis import metrics as m
 from ck_analysis import standstill as st
@@ -503,6 +504,84 @@ def _hold(run: _Run) -> dict[str, float]:
     }
 
 
+FEEDFORWARD_PARAMETERS = {
+    "dual": ("master.friction_ff_N", "master.friction_ff_stribeck_N", "master.friction_ff_stribeck_velocity_m_s",
+             "master.friction_ff_viscous_Ns_per_m"),
+    "single": ("single.friction_ff_N", "master.friction_ff_stribeck_N", "master.friction_ff_stribeck_velocity_m_s",
+               "single.friction_ff_viscous_Ns_per_m"),
+}
+"""Per drive, the parameters of its friction feedforward matching the identified Coulomb level,
+Stribeck rise and breakaway velocity, and viscous coefficient (the one-motor drive has Coulomb and
+viscous levels of its own and takes the Stribeck terms from the master's:
+``ck_master_ctrl_pkg.master_law.single_cascade_params``); the paper's PID drive has none."""
+
+
+def _friction(run: _Run) -> dict[str, float]:
+    """The friction characteristic from the constant-speed phases (:mod:`ck_analysis.friction_id`),
+    and what the drive's feedforward holds beside it (a note)."""
+    spec = _section(run.analysis, "friction")
+    if spec is None:
+        raise _UnsupportedError("the scenario gives no 'friction' section (its settle_s)")
+    settle_s = _number(spec, "friction", "settle_s")
+    d = derive(run.params)
+    force_N = (run.s.master_torque_Nm + run.s.slave_torque_Nm) * float(run.params["reducer.ratio"]) / d.pitch_radius_m
+    points = fid.plateaus(fid.Recording(run.t, run.s.reference_velocity_m_s, run.s.reference_accel_m_s2,
+                                        run.s.carriage_velocity_m_s, force_N, d.total_mass_kg), settle_s)
+    if len(points) < 3:
+        raise _UnsupportedError(f"the reference holds {len(points)} constant-speed phases longer than settle_s = "
+                                f"{settle_s:g} s by {fid.MIN_SAMPLES} steps; the fit needs 3")
+    velocities = np.array([p.velocity_m_s for p in points])
+    forces = np.array([p.force_N for p in points])
+    found = fid.fit(velocities, forces)
+    fitted = found.force_N(velocities)
+    run.tables["friction_points"] = [
+        {"reference_velocity_m_s": p.reference_velocity_m_s, "velocity_m_s": p.velocity_m_s, "force_N": p.force_N,
+         "fit_N": float(f), "inertial_N": p.inertial_N, "start_s": p.start_s, "end_s": p.end_s,
+         "samples": float(p.samples)}
+        for p, f in zip(points, fitted, strict=True)]
+    up, down = velocities > 0.0, velocities < 0.0
+    out = {
+        "points": float(len(points)),
+        "coulomb_N": found.coulomb_N,
+        "stribeck_N": found.stribeck_N,
+        "stribeck_velocity_m_s": found.stribeck_velocity_m_s,
+        "viscous_Ns_per_m": found.viscous_Ns_per_m,
+        "fit_rms_N": found.rms_residual_N,
+        "up_mean_N": float(np.mean(forces[up])) if up.any() else math.nan,
+        "down_mean_N": float(np.mean(-forces[down])) if down.any() else math.nan,
+    }
+    unheld = [p for p in points if abs(p.velocity_m_s - p.reference_velocity_m_s)
+              > fid.SPEED_HELD_FRACTION * abs(p.reference_velocity_m_s)]
+    if unheld:
+        run.notes.append(
+            f"friction: at {len(unheld)} of {len(points)} points the carriage's mean speed is more than "
+            f"{100 * fid.SPEED_HELD_FRACTION:g} % off the reference's (worst {_worst_speed_miss(unheld)}): the loop "
+            "does not hold those speeds, and their force is not friction alone")
+    _feedforward_note(run, found)
+    return out
+
+
+def _worst_speed_miss(points: Sequence[fid.Plateau]) -> str:
+    """'0.32 mm/s for 0.2 mm/s': the point whose carriage speed is furthest, relatively, from its reference's."""
+    worst = max(points, key=lambda p: abs(p.velocity_m_s / p.reference_velocity_m_s - 1.0))
+    return f"{worst.velocity_m_s * 1e3:.3g} mm/s for {worst.reference_velocity_m_s * 1e3:.3g} mm/s"
+
+
+def _feedforward_note(run: _Run, found: fid.FrictionFit) -> None:
+    """Say what the drive's friction feedforward holds against what was identified, and the
+    ``--set`` options that would commission it so."""
+    names = FEEDFORWARD_PARAMETERS.get(str(run.params["control.drive"]))
+    if names is None:
+        run.notes.append(f"friction: the {run.params['control.drive']} drive has no friction feedforward to compare")
+        return
+    values = (found.coulomb_N, found.stribeck_N, found.stribeck_velocity_m_s, found.viscous_Ns_per_m)
+    pairs = [(name, value) for name, value in zip(names, values, strict=True)
+             if name is not None and math.isfinite(value)]
+    held = ", ".join(f"{name} = {float(run.params[name]):.4g}" for name, _ in pairs)
+    sets = " ".join(f"--set {name}={value:.4g}" for name, value in pairs)
+    run.notes.append(f"friction: the feedforward holds {held}; identified from this run: {sets}")
+
+
 _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
     "tracking": _tracking,
     "reversal": _reversal,
@@ -510,6 +589,7 @@ _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
     "preload": _preload,
     "iso230_2": _iso230_2,
     "positioning": _positioning,
+    "friction": _friction,
 }
 
 
@@ -647,7 +727,8 @@ def analyze_bag(path: str | Path, params_file: str | None = None) -> dict[str, A
     return analyze_data(bag, str(path), params_file, read_changes(path, bag.metadata, period_ns(period_s)))
 
 
-_UNITS = {"_um": "µm", "_ms": "ms", "_s": "s", "_pct": "%", "_kN": "kN", "_J": "J", "_W": "W", "_Nm": "Nm"}
+_UNITS = {"_m_s": "m/s", "_Ns_per_m": "N s/m", "_N": "N", "_um": "µm", "_ms": "ms", "_s": "s", "_pct": "%",
+          "_kN": "kN", "_J": "J", "_W": "W", "_Nm": "Nm"}
 
 
 def _unit(name: str) -> str:
@@ -664,6 +745,17 @@ def _iso_target_lines(rows: Sequence[Mapping[str, float]]) -> list[str]:
     lines += [f"  {r['target_m']:8.4f} {r['mean_up_m'] * um:8.3f} {r['mean_down_m'] * um:8.3f} "
               f"{2 * r['std_up_m'] * um:7.3f} {2 * r['std_down_m'] * um:7.3f} {r['reversal_m'] * um:7.3f} "
               f"{r['repeatability_m'] * um:7.3f}" for r in rows]
+    return lines
+
+
+def _friction_point_lines(rows: Sequence[Mapping[str, float]]) -> list[str]:
+    """The friction characteristic's points: speed, measured force, fitted force, samples averaged."""
+    if not rows:
+        return []
+    lines = ["friction points: speed mm/s, force N (measured), force N (fit), inertial force N (taken off), "
+             "steps averaged"]
+    lines += [f"  {r['velocity_m_s'] * 1e3:9.2f} {r['force_N']:9.1f} {r['fit_N']:9.1f} {r['inertial_N']:9.1f} "
+              f"{r['samples']:6.0f}" for r in rows]
     return lines
 
 
@@ -702,6 +794,7 @@ def format_summary(result: Mapping[str, Any]) -> str:
             shown = f"{value + 0.0:.0f}" if whole else f"{value:.4g}"
             lines.append(f"{group:<12} {name:<28} {shown:>12}  {_unit(name)}")
     lines.extend(_iso_target_lines(result.get("iso230_2_targets", ())))
+    lines.extend(_friction_point_lines(result.get("friction_points", ())))
     lines.extend(f"change   step {c['step']} ({c['time_s']:g} s): {c['node']} {c['name']} {c['old']!r} -> {c['new']!r}"
                  for c in result.get("parameter_changes", ()))
     lines.extend(f"note: {note}" for note in result.get("notes", ()))
@@ -780,7 +873,28 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
 
         drawn.append(("iso230_2", iso230_2_deviations({f"{result.get('drive', '')} drive":
                                                        result["iso230_2_targets"]})))
+    if result.get("friction_points"):
+        from ck_analysis.figures import friction_characteristic
+
+        found = result.get("friction", {})
+        fitted = fid.FrictionFit(found.get("coulomb_N", math.nan), found.get("stribeck_N", 0.0),
+                                 found.get("stribeck_velocity_m_s", math.nan), found.get("viscous_Ns_per_m", math.nan),
+                                 found.get("fit_rms_N", math.nan))
+        drawn.append(("friction", friction_characteristic(result["friction_points"], fitted, _feedforward_of(params),
+                                                          title)))
     return drawn
+
+
+def _feedforward_of(params: Params) -> Callable[[float], float] | None:
+    """Speed (m/s) -> the friction feedforward (N) the run's drive applied, None for a drive without one."""
+    drive = str(params.get("control.drive", "dual"))
+    if drive not in FEEDFORWARD_PARAMETERS:
+        return None
+    from ck_master_ctrl_pkg.friction_ff import FrictionFeedforward
+    from ck_master_ctrl_pkg.master_law import single_cascade_params
+
+    law = FrictionFeedforward(params if drive == "dual" else single_cascade_params(params))
+    return law.force_N
 
 
 def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any], plots_dir: str | Path) -> list[Path]:

@@ -16,7 +16,7 @@ from typing import Any, NoReturn
 
 from ck_contract.errors import CkDriveError, ParameterError
 from ck_contract.params import SCHEMA
-from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES, builtin_scenario
+from ck_contract.scenarios import DEFAULT_SCENARIO, PAPER_SCENARIOS, SCENARIO_NAMES, builtin_scenario
 from ck_drive.interrupts import interrupts_raise, signal_exit_code
 
 EXIT_FAILED = 1
@@ -173,7 +173,8 @@ def _parser() -> argparse.ArgumentParser:
                                                   "disturbance-rejection and identification figures (PNG) here")
     _add_param_args(de)
 
-    pa = command("paper", "run every scenario for both drives and write report.md, report.html")
+    pa = command("paper", "run every test scenario (friction_id aside) for every drive and write report.md, "
+                 "report.html")
     pa.add_argument("--out", default="out/paper", metavar="DIR", help="report folder")
     pa.add_argument("--executor", default="direct", help=executors)
     pa.add_argument("--jobs", type=int, default=2, help="runs in parallel")
@@ -190,7 +191,7 @@ def _parser() -> argparse.ArgumentParser:
     sg = command("strategies", "every preload strategy on the built-in scenarios: table and Pareto plots")
     sg.add_argument("--out", default="out/strategies", metavar="DIR",
                     help="strategies.md, strategies.csv, plots/, results.parquet, bags/")
-    sg.add_argument("--scenarios", nargs="+", default=list(SCENARIO_NAMES), metavar="NAME", help="scenarios to run")
+    sg.add_argument("--scenarios", nargs="+", default=list(PAPER_SCENARIOS), metavar="NAME", help="scenarios to run")
     sg.add_argument("--strategies", nargs="+", default=None, metavar="NAME",
                     help="strategies to compare (default: fixed, adaptive, acceleration_aware, load_release)")
     sg.add_argument("--set", metavar="NAME=VALUE", action="append", default=[], type=set_item,

@@ -21,6 +21,7 @@ from ck_analysis import metrics as m
 from ck_analysis.analyze import ACCURACY_BAND_M, write_plots
 from ck_analysis.bag import BagData
 from ck_analysis.budget import PARTS, SOURCES, ErrorBudget
+from ck_analysis.friction_id import FrictionFit
 from ck_analysis.png import save_figure
 
 FIGURE_SIZE_IN = (9.0, 4.0)
@@ -139,4 +140,29 @@ def iso230_2_deviations(tables: Mapping[str, Sequence[Mapping[str, float]]]) -> 
         ax.set(ylabel="x̄ (µm), ±2 s", title=label)
         ax.legend(fontsize="small", loc="upper right")
     axes[-1].set_xlabel("target position (m)")
+    return fig
+
+
+def friction_characteristic(rows: Sequence[Mapping[str, float]], fitted: FrictionFit, feedforward_N: Any,
+                            title: str) -> Figure:
+    """The friction characteristic: the force resisting the motion at each point against the
+    carriage speed (log axis), +x and −x apart, with the ``fitted`` curve and ``feedforward_N``
+    (speed in m/s -> the drive's feedforward force in N, or None for a drive without one).
+
+    ``rows`` are the analysis's ``friction_points``."""
+    fig = Figure(figsize=FIGURE_SIZE_IN, layout="constrained")
+    ax = fig.add_subplot()
+    speed = np.array([row["velocity_m_s"] for row in rows])
+    grid = np.logspace(np.log10(np.min(np.abs(speed))), np.log10(np.max(np.abs(speed))), 200)
+    for sign, marker, label in ((1.0, "^", "+x"), (-1.0, "v", "−x")):
+        chosen = [row for row in rows if np.sign(row["velocity_m_s"]) == sign]
+        ax.plot([abs(row["velocity_m_s"]) * 1e3 for row in chosen], [sign * row["force_N"] for row in chosen],
+                marker, label=f"measured, moving {label}")
+    ax.plot(grid * 1e3, fitted.force_N(grid), "-", lw=1.0, label="fit (both directions)")
+    if feedforward_N is not None:
+        ax.plot(grid * 1e3, [feedforward_N(v) for v in grid], "k:", lw=1.0, label="the drive's feedforward")
+    ax.set_xscale("log")
+    ax.set(xlabel="carriage speed (mm/s)", ylabel="force resisting the motion (N)",
+           title=f"Friction characteristic, {title}")
+    fig.legend(loc="outside lower center", ncols=2, fontsize="small")
     return fig

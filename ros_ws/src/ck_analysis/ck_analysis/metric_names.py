@@ -22,6 +22,8 @@ METRIC_NAMES: dict[str, tuple[str, ...]] = {
     "iso230_2": ("accuracy_A_um", "repeatability_R_um", "repeatability_up_um", "repeatability_down_um",
                  "reversal_B_um", "mean_reversal_um", "systematic_E_um", "mean_range_M_um", "runs", "targets"),
     "positioning": ("at_rest_max_um", "stops", "cut_max_um", "cut_rms_um", "traverse_following_max_um"),
+    "friction": ("points", "coulomb_N", "stribeck_N", "stribeck_velocity_m_s", "viscous_Ns_per_m", "fit_rms_N",
+                 "up_mean_N", "down_mean_N"),
     "protection": ("master_torque_limit_steps", "slave_torque_limit_steps", "following_error_peak_um",
                    "following_error_limit_um"),
     "contact": ("margin_kN", "master_min_kN", "master_open_ms", "master_below_margin_ms", "master_flank_changes",

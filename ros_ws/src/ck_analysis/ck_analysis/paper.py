@@ -44,7 +44,7 @@ from ck_analysis.paper_report import PAPER_SHARES_PCT, REPORT_TITLE, build_table
 from ck_analysis.schema import versioned
 from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
-from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
+from ck_contract.scenarios import PAPER_SCENARIOS, SCENARIO_NAMES, builtin_scenario
 from ck_drive.interrupts import RunInterrupted
 from ck_drive.run_spec import DRIVES, EXECUTORS, prepare
 from ck_drive.runner import RunFailed, execute
@@ -227,7 +227,7 @@ def run_paper(
     jobs: int = 2,
     show_progress: bool = True,
     *,
-    scenarios: Sequence[str] = SCENARIO_NAMES,
+    scenarios: Sequence[str] = PAPER_SCENARIOS,
     sensitivity: bool = True,
 ) -> dict[str, Any]:
     """Run ``scenarios`` on every drive (and the sensitivity runs), write the report; the results.

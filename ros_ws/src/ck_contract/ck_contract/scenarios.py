@@ -17,7 +17,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-SCENARIO_NAMES = ("step", "step_ideal", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2")
+SCENARIO_NAMES = ("step", "step_ideal", "sine", "reversal_disturbance", "accuracy_10s", "iso230_2", "friction_id")
+COMMISSIONING_SCENARIOS = ("friction_id",)
+"""Scenarios that measure the axis for its commissioning rather than test it: the paper report
+and the preload strategies leave them out unless named."""
+PAPER_SCENARIOS = tuple(name for name in SCENARIO_NAMES if name not in COMMISSIONING_SCENARIOS)
+"""The scenarios the paper report and the strategies run by default."""
 DEFAULT_SCENARIO = "reversal_disturbance"
 RAPID_M_S = 0.2  # 12 m/min
 FEED_M_S = 0.5 / 60.0  # 0.5 m/min: a heavy-turning feed (about 1 mm/rev at 8 rpm on a 2.5 m swing)
@@ -99,13 +104,40 @@ def iso230_2_cycle(
     return spec, measurements, duration_s
 
 
+FRICTION_SPEEDS_M_S = (0.0002, 0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2)
+"""The constant speeds of the friction characteristic (m/s): 0.2 mm/s to the 12 m/min rapid, ten
+points, logarithmic about the Stribeck breakaway (1 mm/s) as a drive's friction-characteristic
+recording spaces them."""
+FRICTION_HOLD_S = 0.6
+"""Each constant-speed phase lasts at least this long (s)."""
+FRICTION_SETTLE_S = 0.3
+"""The first part of each constant-speed phase the identification leaves out (s): the position
+loop takes about seven of its time constants 1/Kp (0.1 s at Kp = 67/s) to settle after the
+acceleration, the half of the phase that is left is averaged."""
+
+
+def friction_id_cycle(speeds_m_s: tuple[float, ...] = FRICTION_SPEEDS_M_S, hold_s: float = FRICTION_HOLD_S,
+                      dwell_s: float = 0.2) -> tuple[dict[str, Any], float]:
+    """Constant-speed runs both ways, as a trajectory spec and its duration bound (s): for each
+    speed ``v`` a move out from 0 and one back, each long enough (``v (hold_s + v/a + a/j)``, the
+    speed-up time bounded by ``v/a + a/j``) to cruise at ``v`` for at least ``hold_s``."""
+    moves: list[dict[str, float]] = []
+    for v_m_s in speeds_m_s:
+        distance_m = round(v_m_s * (hold_s + v_m_s / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3), 9)
+        moves.append({"to_m": distance_m, "dwell_s": dwell_s, "v_max_m_s": v_m_s})
+        moves.append({"to_m": 0.0, "dwell_s": dwell_s, "v_max_m_s": v_m_s})
+    return _moves(0.0, moves, RAPID_M_S), _moves_duration_bound_s(0.0, moves, RAPID_M_S)
+
+
 def _moves_duration_bound_s(start_m: float, moves: list[dict[str, float]], v_m_s: float) -> float:
     """Upper bound of a move sequence's duration (s): per move ``d/v + v/a + a/j`` (the exact time of
-    a jerk-limited move that reaches ``v``; a shorter move needs at most 2 ms more) + dwell, + 0.5 s."""
+    a jerk-limited move that reaches ``v``, the move's own ``v_max_m_s`` or ``v_m_s``; a shorter
+    move needs at most 2 ms more) + dwell, + 0.5 s."""
     t = 0.5
     x = start_m
     for mv in moves:
-        t += abs(mv["to_m"] - x) / v_m_s + v_m_s / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3 + mv["dwell_s"]
+        v = mv.get("v_max_m_s", v_m_s)
+        t += abs(mv["to_m"] - x) / v + v / ACCEL_M_S2 + ACCEL_M_S2 / JERK_M_S3 + mv["dwell_s"]
         x = mv["to_m"]
     return math.ceil(t)
 
@@ -199,6 +231,19 @@ def _builtin(name: str) -> Scenario:
             "analysis": {"groups": ["iso230_2", "preload"],
                          "iso230_2": {"targets_m": targets, "measurements": measurements}},
         }
+    if name == "friction_id":
+        spec, duration_s = friction_id_cycle()
+        return {
+            "name": "friction_id",
+            "summary": f"friction characteristic: constant-speed runs both ways at {len(FRICTION_SPEEDS_M_S)} speeds "
+                       f"from {FRICTION_SPEEDS_M_S[0] * 1e3:g} mm/s to 12 m/min, each held {FRICTION_HOLD_S:g} s "
+                       "(commissioning the friction feedforward)",
+            "duration_s": duration_s,
+            "trajectory": spec,
+            "force": {"kind": "constant", "force_N": 0.0},
+            "overrides": {},
+            "analysis": {"groups": ["friction", "preload"], "friction": {"settle_s": FRICTION_SETTLE_S}},
+        }
     from ck_contract.errors import ScenarioError
 
     raise ScenarioError(f"unknown scenario {name!r}; allowed: {', '.join(SCENARIO_NAMES)}")
@@ -254,13 +299,13 @@ _REQUIRED: Mapping[str, type | tuple[type, ...]] = {
 _OPTIONAL: Mapping[str, type] = {"summary": str, "overrides": dict, "analysis": dict}
 _ALLOWED_TYPE = {str: "a string", dict: "an object", (int, float): "a number in (0, 3600]"}
 _NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]*")
-ANALYSIS_GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning")
+ANALYSIS_GROUPS = ("tracking", "reversal", "disturbance", "preload", "iso230_2", "positioning", "friction")
 """The metric groups a scenario may name (docs/metrics.md)."""
 DEFAULT_ANALYSIS_GROUPS = ("tracking", "preload")
 """The groups of a scenario that names none."""
 ANALYSIS_SECTIONS: Mapping[str, tuple[str, ...]] = {
     "step": ("time_s", "amplitude_m"), "sine": ("freq_Hz", "start_s"), "disturbance": ("start_s", "end_s"),
-    "iso230_2": ("targets_m", "measurements"),
+    "iso230_2": ("targets_m", "measurements"), "friction": ("settle_s",),
 }
 """The sections of ``analysis`` the groups read, with their fields."""
 RUN_CHOICES = ("control.drive", "run.scenario", "run.scenario_file")

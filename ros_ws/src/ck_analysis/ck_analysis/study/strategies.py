@@ -32,7 +32,7 @@ from ck_analysis.study.runner import StudyResult, run_study
 from ck_analysis.study.spec import STRATEGY, StudySpec, parse_spec, plan
 from ck_contract import params as params_mod
 from ck_contract.errors import BagError, ParameterError
-from ck_contract.scenarios import SCENARIO_NAMES
+from ck_contract.scenarios import PAPER_SCENARIOS, SCENARIO_NAMES
 
 STRATEGIES: tuple[str, ...] = params_mod.SCHEMA[STRATEGY].choices
 ERROR = "tracking.max_abs_error_um"
@@ -208,7 +208,7 @@ def write_plots(rows: Sequence[dict[str, Any]], folder: Path) -> list[Path]:
     return [p for p in written if p is not None]
 
 
-def run_strategies(out_dir: Path, scenarios: Sequence[str] = SCENARIO_NAMES,
+def run_strategies(out_dir: Path, scenarios: Sequence[str] = PAPER_SCENARIOS,
                    strategies: Sequence[str] = STRATEGIES, *, fixed: Mapping[str, Any] | None = None,
                    bags: bool = True, workers: int | None = None, show_progress: bool = True) -> StrategiesResult:
     """Run every strategy on ``scenarios`` (``fixed``: parameter overrides of every run) into

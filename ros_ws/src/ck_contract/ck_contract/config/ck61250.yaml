@@ -84,11 +84,11 @@
       thermal_reference_temperature_C: 20.0  # T_ref, the temperature the compensation is zero at (ISO 1: 20 C)
       thermal_filter_time_s: 1.0  # first-order smoothing of the reading before it is applied (a CNC changes a compensation value gradually): cuts the 0.005 K noise to ~1e-4 K and the 0.01 K steps to a smooth change, for 1 s more lag (the sensor's is 10 s); 0: the raw reading
       thermal_rest_step_m: 2.5e-7  # while the programmed reference rests the compensation changes only in steps of this much offset (half the +-0.5 um standstill bound): a continuously changing offset at rest makes the carriage creep by stick-slip (2.2 um in the ISO hold with 2 K of drift); 0: continuously
-      friction_ff_N: 1360.0       # Coulomb friction feedforward, commissioned from constant-speed runs: guides mu m g + drag 794 N plus the reducers' meshing loss at 5 kN preload (~570 N) (REF §5 friction compensation)
-      friction_ff_viscous_Ns_per_m: 3560.0  # viscous feedforward, commissioned as above: guides 2000 plus both motors' bearing loss 1560 N s/m
+      friction_ff_N: 1360.0       # Coulomb friction feedforward, estimated: guides mu m g + drag 794 N plus the reducers' meshing loss at 5 kN preload (~570 N) (REF §5 friction compensation); the constant-speed runs (ckdrive run friction_id) identify 1302 N, +x 94 N above -x (docs/results.md)
+      friction_ff_viscous_Ns_per_m: 3560.0  # viscous feedforward, estimated: guides 2000 plus both motors' bearing loss 1560 N s/m (friction_id: 3598)
       friction_ff_velocity_m_s: 0.0001  # tanh smoothing speed of the feedforward through zero, the guide's own Coulomb band
-      friction_ff_stribeck_N: 397.0  # Stribeck rise of the feedforward, breakaway less Coulomb (commissioned: slow-speed runs)
-      friction_ff_stribeck_velocity_m_s: 0.001  # speed of the Stribeck peak (commissioned as above)
+      friction_ff_stribeck_N: 397.0  # Stribeck rise of the feedforward, breakaway less Coulomb (the guides' (1.5 - 1) 794 N; friction_id: 396.8)
+      friction_ff_stribeck_velocity_m_s: 0.001  # breakaway velocity of the Stribeck rise (the guides'; friction_id: 0.001)
       reversal_pulse_m_s: 0.0     # speed-setpoint pulse at a reversal (SINUMERIK MD32520 class), set from the circularity or reversal measurement at commissioning (0: off)
       reversal_pulse_time_s: 0.008  # decay time of the pulse (SINUMERIK 840C guidance: start at 8 ms, REF §5)
       rest_window_m: 1.0e-5       # standstill rule applies within the in-position window (SINUMERIK MD36010 default 0.01 mm)
@@ -114,8 +114,8 @@
       position_gain_per_s: 77.1   # Kp (ckdrive design tuner: the paper's 50 deg phase margin on the one-motor drive, broken at its dual position feedback)
       speed_gain_Nms_per_rad: 3.83  # speed PI on its own motor encoder (ckdrive design tuner: the largest crossover keeping the speed loop's 45 deg)
       speed_integral_time_s: 0.0334  # speed PI integral time (ckdrive design tuner: 4 / speed crossover)
-      friction_ff_N: 830.0        # Coulomb friction feedforward of one motor: guides 794 N plus one reducer's meshing loss (commissioned)
-      friction_ff_viscous_Ns_per_m: 2780.0  # viscous feedforward: guides 2000 plus one motor's bearing loss 780 N s/m
+      friction_ff_N: 830.0        # Coulomb friction feedforward of one motor: guides 794 N plus one reducer's meshing loss (friction_id --drive single: 831.6)
+      friction_ff_viscous_Ns_per_m: 2780.0  # viscous feedforward: guides 2000 plus one motor's bearing loss 780 N s/m (friction_id --drive single: 2921)
       dual_feedback_time_s: 0.0519  # dual position feedback: scale below 1 / (2 pi tau), motor encoder above, backlash compensation on the motor side by the reference direction (FANUC dual position feedback class; ckdrive design tuner: 4 / Kp)
       backlash_smoothing_time_s: 0.01  # the backlash compensation moves through two 10 ms lags: the motor crosses the play in about 40 ms without a torque spike at the flank (CNCs apply it in portions per cycle)
     baseline:
