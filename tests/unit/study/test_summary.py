@@ -82,3 +82,11 @@ def test_a_default_metric_a_case_does_not_report_is_no_note_and_a_named_one_is()
                        "metrics: [tracking.max_abs_error_um, reversal.max_error_um]")
     assert [n for n in summarize(named, rows)["notes"] if "reports" in n] == [
         "reversal_disturbance / dual: no completed run reports reversal.max_error_um"]
+
+
+def test_a_case_of_one_run_has_no_spread_and_says_so_instead_of_nan():
+    from ck_analysis.study.summary import format_summary
+
+    text = format_summary(summarize(SPEC, [_row("dual", 50, 3.0)]))
+    line, = (line for line in text.splitlines() if "tracking.max_abs_error_um" in line and "mean" in line)
+    assert "std       n/a" in line and "nan" not in line, line

@@ -138,7 +138,8 @@ def format_summary(summary: dict[str, Any]) -> str:
             lines.append(f"  failed, {len(runs)} run{'s' if len(runs) > 1 else ''} "
                          f"({', '.join(map(str, runs))}): {failure['reason']}")
         for metric, s in case["metrics"].items():
-            lines.append(f"  {metric:<34} mean {s['mean']:10.4g}  std {s['std']:9.3g}  p5 {s['p5']:10.4g}  "
+            spread = f"{s['std']:9.3g}" if math.isfinite(s["std"]) else f"{'n/a':>9}"  # one run has none
+            lines.append(f"  {metric:<34} mean {s['mean']:10.4g}  std {spread}  p5 {s['p5']:10.4g}  "
                          f"p95 {s['p95']:10.4g}  max {s['max']:10.4g}")
             effects = s["effects"]
             if effects:
