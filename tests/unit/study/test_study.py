@@ -208,6 +208,43 @@ def test_a_table_no_study_wrote_and_workers_with_a_scheduler_are_refused_on_one_
     assert not (tmp_path / "both").exists() and not (tmp_path / "bad").exists()
 
 
+@pytest.mark.parametrize(("address", "said"), [
+    ("tcp://127.0.0.1:1", "cannot connect: nothing listens there (connection refused)"),
+    ("tcp://no-such-host.invalid:8786", "cannot connect: the host name does not resolve"),
+], ids=["refused", "unknown-host"])
+def test_a_scheduler_address_nothing_answers_at_is_refused_on_one_line(
+        spec_file: Path, tmp_path: Path, address: str, said: str) -> None:
+    done = _study(str(spec_file), "--out", str(tmp_path / "out"), "--scheduler", address)
+    assert done.returncode == 1 and done.stderr.strip().count("\n") == 0, done.stderr
+    assert done.stderr.startswith(f"error: scheduler {address!r}: {said}"), done.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_scheduler_without_workers_is_said_and_the_study_goes_on_once_one_joins(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capfd: pytest.CaptureFixture[str]) -> None:
+    import threading
+
+    from distributed import LocalCluster
+
+    from ck_analysis.study import engines
+
+    monkeypatch.setattr(engines, "DASK_WORKER_CHECK_S", 0.5)
+    spec_path = tmp_path / "one.yaml"
+    spec_path.write_text("scenarios: [step]\nparameters: {carriage.mass_kg: {values: [10000]}}\n", encoding="utf-8")
+    with LocalCluster(n_workers=0, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        joins = threading.Timer(2.0, cluster.scale, args=(1,))
+        joins.start()
+        try:
+            result = run_study(load_spec(spec_path), tmp_path / "out", bags=False, scheduler=cluster.scheduler_address,
+                               show_progress=False, plots=False)
+        finally:
+            joins.cancel()
+    assert result.ran == 1
+    said = [line for line in capfd.readouterr().err.splitlines() if "has no worker" in line]
+    assert said == [f"study: the Dask scheduler {cluster.scheduler_address} has no worker; the 1 run not finished "
+                    "waits for one (Ctrl-C stops the study, the finished runs keep their rows)"], said
+
+
 def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: Path) -> None:
     from ck_analysis.study.plots import write_plots
     from ck_analysis.study.spec import parse_spec

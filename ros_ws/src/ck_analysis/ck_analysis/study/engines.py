@@ -11,7 +11,10 @@ as its run finishes, in whatever order that is.
   installed. One task per run, keyed ``ckdrive-study-<hash>``.
 
 A run that kills its worker on Dask (the scheduler gives up on the task, ``KilledWorker``) is a
-row with the reason. A local worker that dies breaks the pool, and which run killed it is not
+row with the reason. A scheduler that has no worker left holds the runs not finished until one
+joins; the study says so on stderr once per such spell (checked every
+:data:`DASK_WORKER_CHECK_S`). An address where nothing listens is refused at once, before
+Dask's connect timeout. A local worker that dies breaks the pool, and which run killed it is not
 known: the study stops with :class:`CkDriveError`, the runs not finished get no row, and starting
 the study again runs them. Any other failure of the engine stops the study the same way.
 Closing the generator early (an interrupt) starts no other run: the local pool is handed a run
@@ -23,6 +26,9 @@ from __future__ import annotations
 import contextlib
 import itertools
 import multiprocessing
+import queue
+import socket
+import sys
 from collections.abc import Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -37,6 +43,12 @@ if TYPE_CHECKING:
 
 WORKER_MODULE = "ck_analysis.study.worker"
 DASK_CONNECT_TIMEOUT_S = 30.0
+DASK_PROBE_TIMEOUT_S = 5.0
+"""How long the TCP probe before the Dask connect waits for the scheduler's host (s); a host that
+refuses, or a name that does not resolve, is refused at once, one that does not answer is left
+to Dask's own connect timeout."""
+DASK_WORKER_CHECK_S = 10.0
+"""How often a study waiting on Dask asks the scheduler whether it still has a worker (s)."""
 _RESUME = "the runs not finished have no row: start the study again to run them"
 
 
@@ -148,6 +160,16 @@ def connect(address: str) -> Client:
                            f"{allowed}") from None
     if not location:
         raise CkDriveError(f"scheduler {address!r}: not an address; {allowed}")
+    if scheme in ("tcp", "tls"):
+        host, port = parse_host_port(location, 8786)
+        try:
+            socket.create_connection((host, port), timeout=DASK_PROBE_TIMEOUT_S).close()
+        except (ConnectionRefusedError, socket.gaierror) as exc:
+            why = "nothing listens there (connection refused)" if isinstance(exc, ConnectionRefusedError) else \
+                f"the host name does not resolve ({exc.strerror})"
+            raise CkDriveError(f"scheduler {address!r}: cannot connect: {why}; {allowed}") from None
+        except OSError:
+            pass  # no answer in time, or no route: Dask's own connect says what it finds
     try:
         return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
@@ -158,14 +180,29 @@ def connect(address: str) -> Client:
 def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> Iterator[dict[str, Any]]:
     """Rows of ``cases`` run on the Dask cluster of ``client`` (:func:`connect`)."""
     from distributed import KilledWorker
-    from distributed import as_completed as dask_as_completed
 
     futures = []
+    finished: queue.SimpleQueue[Any] = queue.SimpleQueue()
     try:
         futures = client.map(run_case, list(cases), bag_folder=bag_folder,
                              key=[f"ckdrive-study-{case.hash}" for case in cases])
         by_key = {future.key: case for future, case in zip(futures, cases, strict=True)}
-        for future in dask_as_completed(futures):
+        for future in futures:
+            future.add_done_callback(finished.put)
+        said = False
+        for left in range(len(futures), 0, -1):
+            while True:
+                try:
+                    future = finished.get(timeout=DASK_WORKER_CHECK_S)
+                    break
+                except queue.Empty:
+                    idle = not client.scheduler_info().get("workers")
+                    if idle and not said:
+                        runs = "run not finished waits" if left == 1 else "runs not finished wait"
+                        print(f"study: the Dask scheduler {client.scheduler.address} has no worker; the {left} {runs} "
+                              "for one (Ctrl-C stops the study, the finished runs keep their rows)",
+                              file=sys.stderr, flush=True)
+                    said = idle
             try:
                 row = future.result()
             except KilledWorker as exc:  # the run killed every worker that took it
