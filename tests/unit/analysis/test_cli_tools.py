@@ -110,6 +110,10 @@ def test_export_to_a_path_of_another_format_or_folder_is_one_line_and_writes_not
     one_error_line(ckdrive_cli("export", bags[0], "--format", "parquet", "--out", csv_file),
                    f"export to {str(csv_file)!r} as parquet; allowed: a path ending in .parquet")
     assert csv_file.read_text(encoding="utf-8") == "mine\n"
+    # a format the export does not write is a value it does not take, as a drive or an executor
+    # not in the list is: bad input, exit code 1, not a usage error
+    one_error_line(ckdrive_cli("export", bags[0], "--format", "xls", "--out", tmp_path / "x.xls"),
+                   "export format 'xls'; allowed: csv, parquet")
     missing = tmp_path / "missing" / "x.csv"
     done = ckdrive_cli("export", bags[0], "--out", missing)
     one_error_line(done, f"export to {str(missing)!r}: no such folder")

@@ -162,7 +162,7 @@ def _parser() -> argparse.ArgumentParser:
 
     ex = command("export", "one bag as one table: a row per step, units in the column names")
     ex.add_argument("bag", help="the run's MCAP file")
-    ex.add_argument("--format", default="csv", choices=FORMATS, help="file format")
+    ex.add_argument("--format", default="csv", help=f"file format: {', '.join(FORMATS)}")
     ex.add_argument("--out", metavar="FILE", help="output file (default: the bag's path with .csv or .parquet)")
     ex.add_argument("--topics", nargs="+", metavar="TOPIC",
                     help="only these topics, e.g. plant/joint_states master/reference (default: every topic)")
