@@ -95,11 +95,22 @@ def disturbance_bode(p: Params, path: Path) -> None:
 
 
 def identification_bode(ident: Identification, path: Path) -> None:
-    """Identified scale-loop lines over the linear model's response at the same lines."""
+    """:func:`identification_figure` written as PNG at ``path``."""
+    save_figure(identification_figure(ident), path)
+
+
+def identification_figure(ident: Identification) -> Figure:
+    """Identified scale-loop lines over the linear model's response at the same lines; the phase
+    unwrapped as the loop Bode draws it, the identified lines on the model's turn (the model's
+    unwrapped phase plus the lines' own difference to it, within ±180°)."""
     fig, (mag, ph) = _bode_axes("Scale loop at the excited lines: nonlinear plant vs linear model")
-    for values, style, label in ((ident.model, "x", "linear model"), (ident.measured, "o", "identified")):
+    model_deg = np.degrees(np.unwrap(np.angle(ident.model)))
+    measured_deg = model_deg + np.degrees(np.angle(ident.measured / ident.model))
+    for values, phase_deg, style, label in ((ident.model, model_deg, "x", "linear model"),
+                                            (ident.measured, measured_deg, "o", "identified")):
         mag.semilogx(ident.freqs_Hz, 20 * np.log10(np.abs(values)), style, ms=3, label=label)
-        ph.semilogx(ident.freqs_Hz, np.degrees(np.angle(values)), style, ms=3)
+        ph.semilogx(ident.freqs_Hz, phase_deg, style, ms=3)
     mag.axhline(0.0, color="k", lw=0.8)
+    ph.axhline(-180.0, color="k", lw=0.8)
     mag.legend(fontsize=8)
-    save_figure(fig, path)
+    return fig
