@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 
 from ck_analysis.png import save_figure
 from ck_analysis.study.effects import same_values
@@ -76,6 +77,9 @@ def _tornado(case_summary: dict[str, Any], metric: str, path: Path) -> Path | No
     for i, e in enumerate(bars):
         ax.barh(i, e["high"] - e["low"], left=e["low"], color="tab:red" if e["high"] > e["low"] else "tab:blue")
     ax.axvline(effects["centre"], color="k", lw=1)
+    fig.legend(handles=[Patch(color="tab:red", label="the metric rises with the parameter"),
+                        Patch(color="tab:blue", label="the metric falls as the parameter rises")],
+               loc="outside lower center", ncols=2, fontsize=7)  # beside the bars, never over them
     ax.set_yticks(range(len(bars)), [f"{e['parameter']}\n{e['span'][0]:.4g} .. {e['span'][1]:.4g}" for e in bars],
                   fontsize=7)
     ax.set_xlabel(f"{metric}\n(fitted, each parameter from its lowest to its highest value run)", fontsize=8)
