@@ -144,6 +144,36 @@ def test_a_study_leaves_no_temporary_folder(tmp_path: Path) -> None:
     assert list(temp.iterdir()) == [], "the pool's fork server folder is removed"
 
 
+def test_the_in_memory_bag_of_a_killed_worker_is_removed_by_the_next_worker(tmp_path: Path) -> None:
+    """A worker killed mid-run cannot remove its bag in /dev/shm; the study stops (a broken
+    pool), and the next study's worker removes it before it writes its own."""
+    from ck_analysis.study.worker import MEMORY_FOLDER, MEMORY_PREFIX
+
+    spec = tmp_path / "one.yaml"
+    spec.write_text("scenarios: [accuracy_10s]\nparameters:\n  carriage.mass_kg: {values: [10000]}\n",
+                    encoding="utf-8")
+    args = [CKDRIVE, "study", str(spec), "--out", str(tmp_path / "out"), "--no-bags", "--no-progress", "--workers", "1"]
+    before = set(MEMORY_FOLDER.glob(f"{MEMORY_PREFIX}*"))
+    study = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120.0
+        while not (mine := set(MEMORY_FOLDER.glob(f"{MEMORY_PREFIX}*-*")) - before) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        (folder,) = mine
+        os.kill(int(folder.name[len(MEMORY_PREFIX):].split("-", 1)[0]), signal.SIGKILL)
+        _out, err = study.communicate(timeout=120)
+    finally:
+        if study.poll() is None:
+            study.kill()
+            study.wait()
+    assert study.returncode == 1 and "error: " in err, err
+    assert folder.exists(), "the killed worker left its folder"
+    again = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert not folder.exists()
+    assert set(MEMORY_FOLDER.glob(f"{MEMORY_PREFIX}*")) - before == set()
+
+
 def test_plan_hashes_are_the_table_keys(with_bags: Path, spec_file: Path) -> None:
     assert [c.hash for c in plan(load_spec(spec_file))] == [r["hash"] for r in _rows(with_bags)]
     schema = pq.read_schema(with_bags / TABLE_NAME)

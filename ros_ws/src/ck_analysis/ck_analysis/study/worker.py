@@ -2,7 +2,9 @@
 
 Every metric of a row comes from the run's MCAP bag, read back by :func:`ck_analysis.analyze.analyze_bag`,
 with or without bags: without, the bag is written to a folder in memory (``/dev/shm`` where
-there is one) and deleted once analysed. A run that stops early (a trip, a divergence) is
+there is one) and deleted once analysed; that folder carries its worker's process id, and a
+worker removes the folders of workers that are gone (killed mid-run, they cannot) before it
+writes one of its own. A run that stops early (a trip, a divergence) is
 analysed up to where it stopped and its row says why (``reason``); an error that leaves no
 usable recording is a row with the reason and no metrics. Nothing but a row leaves this module.
 """
@@ -10,6 +12,7 @@ usable recording is a row with the reason and no metrics. Nothing but a row leav
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import tempfile
 import time
@@ -23,6 +26,8 @@ from ck_drive.runner import RunFailed, execute
 
 MEMORY_FOLDER = Path("/dev/shm")
 """Where a run without a bag kept records, when it exists and is writable (memory, not disk)."""
+MEMORY_PREFIX = "ckdrive-study-"
+"""A run's folder in memory is ``<MEMORY_PREFIX><worker pid>-<random>``."""
 TIMING_COLUMNS = ("wall_s", "run_s", "analyze_s", "run_cpu_s", "analyze_cpu_s")
 """Columns that time a run (s): wall time of the whole run, of recording and of analysing it, and
 the worker's CPU time of the last two; what differs between two engines running the same study."""
@@ -82,6 +87,30 @@ def _record_and_analyze(case: Case, bag_path: Path) -> dict[str, Any]:
     return row
 
 
+def _alive(pid: int) -> bool:
+    """True while process ``pid`` exists (or exists and is another user's)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def remove_folders_of_gone_workers(memory: Path) -> list[Path]:
+    """Remove the run folders in ``memory`` whose worker process no longer exists (a worker
+    killed mid-run leaves its bag there, in memory); returns them."""
+    removed = []
+    for folder in memory.glob(f"{MEMORY_PREFIX}*-*"):
+        pid = folder.name[len(MEMORY_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit() or _alive(int(pid)) or folder.stat().st_uid != os.getuid():
+            continue
+        shutil.rmtree(folder, ignore_errors=True)
+        removed.append(folder)
+    return removed
+
+
 def run_case(case: Case, bag_folder: str | None) -> dict[str, Any]:
     """Run ``case`` and analyse its bag; the row of the results table.
 
@@ -96,8 +125,9 @@ def run_case(case: Case, bag_folder: str | None) -> dict[str, Any]:
     bag_path = None if bag_folder is None else Path(bag_folder) / f"{case.hash}.mcap"
     try:
         if bag_path is None:
-            memory = MEMORY_FOLDER if os.access(MEMORY_FOLDER, os.W_OK | os.X_OK) else None
-            with tempfile.TemporaryDirectory(prefix="ckdrive-study-", dir=memory) as folder:
+            memory = MEMORY_FOLDER if os.access(MEMORY_FOLDER, os.W_OK | os.X_OK) else Path(tempfile.gettempdir())
+            remove_folders_of_gone_workers(memory)
+            with tempfile.TemporaryDirectory(prefix=f"{MEMORY_PREFIX}{os.getpid()}-", dir=memory) as folder:
                 row.update(_record_and_analyze(case, Path(folder) / "run.mcap"))
             row["bag"] = ""
         else:
