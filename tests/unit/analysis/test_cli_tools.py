@@ -218,3 +218,14 @@ def test_a_bad_bench_option_is_refused_before_anything_is_measured(tmp_path: Pat
                           text=True, timeout=60, cwd=tmp_path)
     one_error_line(done, *words)
     assert done.stdout == "" and list(tmp_path.iterdir()) == []
+
+
+def test_a_run_whose_output_goes_to_a_file_writes_no_progress_redraws(tmp_path: Path):
+    """The progress bar is drawn on a terminal only: a log holds the run's lines, one per line."""
+    log = tmp_path / "run.log"
+    with open(log, "w", encoding="utf-8") as out:
+        done = subprocess.run([CKDRIVE, "run", "step", "--bag", str(tmp_path / "s.mcap")], stdout=out,
+                              stderr=subprocess.STDOUT, timeout=120, cwd=tmp_path)
+    assert done.returncode == 0
+    text = log.read_text(encoding="utf-8")
+    assert "\r" not in text and "steady_state_error_um" in text

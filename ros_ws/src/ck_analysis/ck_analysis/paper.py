@@ -46,6 +46,7 @@ from ck_analysis.signals import extract_signals, run_params
 from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioError
 from ck_contract.scenarios import PAPER_SCENARIOS, SCENARIO_NAMES, builtin_scenario
 from ck_drive.interrupts import RunInterrupted
+from ck_drive.progress import bar_disabled
 from ck_drive.run_spec import DRIVES, EXECUTORS, prepare
 from ck_drive.runner import RunFailed, execute
 
@@ -144,7 +145,7 @@ def _execute(
     outputs: dict[str, JobOutput] = {}
     context = multiprocessing.get_context("spawn")  # no forked copies of DDS or compiler state
     pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
-    bar = tqdm(total=len(jobs), unit="run", desc="ckdrive paper", file=sys.stderr, disable=not show_progress)
+    bar = tqdm(total=len(jobs), unit="run", desc="ckdrive paper", file=sys.stderr, disable=bar_disabled(show_progress))
     try:
         pending = {pool.submit(run_job, job, executor, out_dir): job for job in jobs}
         while pending:

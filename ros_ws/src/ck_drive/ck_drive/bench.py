@@ -49,7 +49,7 @@ from tqdm import tqdm
 from ck_contract.errors import CkDriveError
 from ck_contract.text_table import text_table
 from ck_drive.machine import describe, machine_facts
-from ck_drive.progress import Progress
+from ck_drive.progress import Progress, bar_disabled
 from ck_drive.realtime import check_priorities
 
 SCENARIO = "reversal_disturbance"
@@ -239,7 +239,7 @@ def run_bench(rates_Hz: list[int], repeats: int, duration_s: float, executors: l
     runs: list[dict[str, Any]] = []
     results: list[dict[str, Any]] = []
     bar = tqdm(total=len(executors) * len(rates_Hz) * len(VARIANTS) * repeats, unit="run", desc="ckdrive bench",
-               file=sys.stderr, disable=not show_progress, leave=False)
+               file=sys.stderr, disable=bar_disabled(show_progress), leave=False)
 
     def measured(executor: str, variant: str, rate_Hz: int) -> dict[str, Any]:
         bar.set_postfix_str(f"{executor} {variant} {rate_Hz} Hz")

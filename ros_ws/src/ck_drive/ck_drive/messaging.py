@@ -362,13 +362,14 @@ def messaging_bench(steps: int, priorities: list[int], repeats: int = 1, show_pr
     from tqdm import tqdm
 
     from ck_drive.machine import machine_facts
+    from ck_drive.progress import bar_disabled
     from ck_drive.realtime import check_priorities
 
     check_priorities("real-time priorities", priorities)
     series = [(name, 0.0, 0) for name in PATTERNS] + [(name, 1.0, p) for name in PATTERNS for p in priorities]
     runs = []
     for name, pace, priority in tqdm(series * repeats, unit="run", desc="ckdrive bench messaging", file=sys.stderr,
-                                     disable=not show_progress, leave=False):
+                                     disable=bar_disabled(show_progress), leave=False):
         runs.append({**measure(name, steps, pace, priority), "load_average_1min": os.getloadavg()[0]})
     return {"machine": machine_facts(), "repeats": repeats, "runs": runs}
 

@@ -8,6 +8,12 @@ import time
 from tqdm import tqdm
 
 
+def bar_disabled(shown: bool) -> bool | None:
+    """tqdm's ``disable`` for a bar the user asked for (``shown``) or not: None draws it only when
+    stderr is a terminal, so a log a run writes to a file holds no carriage-return redraws."""
+    return None if shown else True
+
+
 class Progress:
     """Shows ``sim t / T s`` and the real-time factor; silent when ``enabled`` is False."""
 
@@ -18,7 +24,7 @@ class Progress:
         self.first_step_at: float | None = None
         """Monotonic time (s) the first complete step was reported (None before)."""
         self._bar = tqdm(
-            total=round(n_steps * period_s, 3), unit="s", desc=label, file=sys.stderr, disable=not enabled,
+            total=round(n_steps * period_s, 3), unit="s", desc=label, file=sys.stderr, disable=bar_disabled(enabled),
             bar_format="{desc}: {percentage:3.0f}%|{bar}| sim {n:.2f}/{total:.2f} s {postfix}",
             leave=False, mininterval=0.25,
         )

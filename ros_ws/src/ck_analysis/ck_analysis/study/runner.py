@@ -112,6 +112,8 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
                  workers: int, show_progress: bool, plots: bool) -> StudyResult:
     from tqdm import tqdm
 
+    from ck_drive.progress import bar_disabled
+
     if out_dir.exists() and not out_dir.is_dir():
         raise BagError(f"study folder {str(out_dir)!r} is a file; allowed: a folder, or a path that does not exist")
     table_path = out_dir / TABLE_NAME
@@ -127,7 +129,7 @@ def _run_planned(spec: StudySpec, cases: list[Case], out_dir: Path, bags: bool, 
     todo = list({case.hash: case for case in cases if case.hash not in kept}.values())
     names = list(spec.parameters)
     bar = tqdm(total=len(cases), initial=len(cases) - len(todo), unit="run", desc="study", file=sys.stderr,
-               disable=not show_progress, smoothing=0.1)
+               disable=bar_disabled(show_progress), smoothing=0.1)
     failed = 0
     start = time.monotonic()
     flushed = start

@@ -248,6 +248,8 @@ def plan(spec: StudySpec, show_progress: bool = False) -> list[Case]:
     cross-check), and for more runs than :data:`MAX_RUNS`."""
     from tqdm import tqdm
 
+    from ck_drive.progress import bar_disabled
+
     total = run_count(spec)
     if total > MAX_RUNS:
         raise CkDriveError(f"study {spec.source}: {total} runs ({len(case_axes(spec))} cases x "
@@ -257,7 +259,8 @@ def plan(spec: StudySpec, show_progress: bool = False) -> list[Case]:
     points = [dict(zip(grid, combo, strict=True)) for combo in itertools.product(*(v.values for v in grid.values()))]
     samples = [draws(spec, i) for i in range(spec.samples)]
     cases: list[Case] = []
-    bar = tqdm(total=total, unit="run", desc="planning", file=sys.stderr, disable=not show_progress, leave=False)
+    bar = tqdm(total=total, unit="run", desc="planning", file=sys.stderr, disable=bar_disabled(show_progress),
+               leave=False)
     with bar, tempfile.TemporaryDirectory(prefix="ckdrive-study-plan-") as folder:
         stand_in = Path(folder) / "plan.mcap"  # prepare checks a bag path; each run gets its own later
         for scenario, drive, strategy in case_axes(spec):
