@@ -43,6 +43,7 @@ from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioE
 from ck_contract.pacing import status_summary
 from ck_contract.params import Params
 from ck_contract.scenarios import ANALYSIS_GROUPS as GROUPS
+from ck_contract.scenarios import ANALYSIS_MINIMA
 from ck_contract.scenarios import DEFAULT_ANALYSIS_GROUPS as DEFAULT_GROUPS
 from ck_contract.timebase import period_ns
 from ck_contract.topics import find_topic
@@ -125,7 +126,7 @@ class _Run:
         self.params = params
         self.analysis = analysis
         self.notes = notes
-        self.tables: dict[str, list[dict[str, float]]] = {}
+        self.tables: dict[str, list[dict[str, Any]]] = {}
         self.t = signals.time_s
         self.tool_m = m.tool_position_m(signals.carriage_m, signals.elastic_m)
         self.error_m = m.positioning_error_m(self.tool_m, signals.reference_m)
@@ -516,70 +517,123 @@ viscous levels of its own and takes the Stribeck terms from the master's:
 ``ck_master_ctrl_pkg.master_law.single_cascade_params``); the paper's PID drive has none."""
 
 
+RESOLVED_SE = 2.0
+"""A fitted term is resolved by the points when it lies more than this many standard errors from
+zero (about 95 % confidence that it is not zero); an unresolved one is not suggested."""
+
+
 def _friction(run: _Run) -> dict[str, float]:
     """The friction characteristic from the constant-speed phases (:mod:`ck_analysis.friction_id`),
-    and what the drive's feedforward holds beside it (a note)."""
+    fitted on the points that measure friction alone; what the drive's feedforward holds beside
+    it (a note)."""
     spec = _section(run.analysis, "friction")
     if spec is None:
         raise _UnsupportedError("the scenario gives no 'friction' section (its settle_s)")
     settle_s = _number(spec, "friction", "settle_s")
+    if settle_s < ANALYSIS_MINIMA["friction.settle_s"]:  # a bag's own scenario, never checked before its run
+        raise ScenarioError(f"scenario analysis field 'friction.settle_s' = {settle_s!r}; allowed: a number >= 0")
     d = derive(run.params)
     force_N = (run.s.master_torque_Nm + run.s.slave_torque_Nm) * float(run.params["reducer.ratio"]) / d.pitch_radius_m
+    meshes = tuple(f for f in (run.s.master_mesh_force_N, run.s.slave_mesh_force_N) if f is not None)
     points = fid.plateaus(fid.Recording(run.t, run.s.reference_velocity_m_s, run.s.reference_accel_m_s2,
-                                        run.s.carriage_velocity_m_s, force_N, d.total_mass_kg), settle_s)
-    if len(points) < 3:
-        raise _UnsupportedError(f"the reference holds {len(points)} constant-speed phases longer than settle_s = "
-                                f"{settle_s:g} s by {fid.MIN_SAMPLES} steps; the fit needs 3")
-    velocities = np.array([p.velocity_m_s for p in points])
-    forces = np.array([p.force_N for p in points])
-    found = fid.fit(velocities, forces)
-    fitted = found.force_N(velocities)
-    run.tables["friction_points"] = [
-        {"reference_velocity_m_s": p.reference_velocity_m_s, "velocity_m_s": p.velocity_m_s, "force_N": p.force_N,
-         "fit_N": float(f), "inertial_N": p.inertial_N, "start_s": p.start_s, "end_s": p.end_s,
-         "samples": float(p.samples)}
-        for p, f in zip(points, fitted, strict=True)]
+                                        run.s.carriage_velocity_m_s, force_N, meshes, d.total_mass_kg), settle_s)
+    reasons = [fid.left_out_because(p) for p in points]
+    kept = [p for p, (kind, _) in zip(points, reasons, strict=True) if not kind]
+    rows = [{"reference_velocity_m_s": p.reference_velocity_m_s, "velocity_m_s": p.velocity_m_s,
+             "force_N": p.force_N, "inertial_N": p.inertial_N, "start_s": p.start_s, "end_s": p.end_s,
+             "samples": float(p.samples), "flank_changes": float(p.flank_changes),
+             "left_out": f"{kind} ({detail})" if kind else ""}
+            for p, (kind, detail) in zip(points, reasons, strict=True)]
+    run.tables["friction_points"] = rows
+    if len(points) > len(kept):
+        run.notes.append(f"friction: {len(points) - len(kept)} of {len(points)} points left out of the fit, their "
+                         f"force not friction alone: {_left_out_summary(reasons)}")
+    if len(kept) < fid.MIN_POINTS:
+        raise _UnsupportedError(
+            f"{len(kept)} constant-speed phases measure friction alone (of {len(points)} with {fid.MIN_SAMPLES} steps "
+            f"or more after settle_s = {settle_s:g} s); the fit needs {fid.MIN_POINTS}")
+    velocities = np.array([p.velocity_m_s for p in kept])
+    forces = np.array([p.force_N for p in kept])
+    commanded = np.array([p.reference_velocity_m_s for p in kept])
+    found = fid.fit(velocities, forces, commanded)
+    for row in rows:
+        row["fit_N"] = float(found.force_N(np.array([row["velocity_m_s"]]))[0])
     up, down = velocities > 0.0, velocities < 0.0
     out = {
-        "points": float(len(points)),
+        "points": float(len(kept)),
         "coulomb_N": found.coulomb_N,
         "stribeck_N": found.stribeck_N,
         "stribeck_velocity_m_s": found.stribeck_velocity_m_s,
         "viscous_Ns_per_m": found.viscous_Ns_per_m,
+        "coulomb_se_N": found.coulomb_se_N,
+        "stribeck_se_N": found.stribeck_se_N,
+        "viscous_se_Ns_per_m": found.viscous_se_Ns_per_m,
         "fit_rms_N": found.rms_residual_N,
         "up_mean_N": float(np.mean(forces[up])) if up.any() else math.nan,
         "down_mean_N": float(np.mean(-forces[down])) if down.any() else math.nan,
     }
-    unheld = [p for p in points if abs(p.velocity_m_s - p.reference_velocity_m_s)
-              > fid.SPEED_HELD_FRACTION * abs(p.reference_velocity_m_s)]
-    if unheld:
-        run.notes.append(
-            f"friction: at {len(unheld)} of {len(points)} points the carriage's mean speed is more than "
-            f"{100 * fid.SPEED_HELD_FRACTION:g} % off the reference's (worst {_worst_speed_miss(unheld)}): the loop "
-            "does not hold those speeds, and their force is not friction alone")
-    _feedforward_note(run, found)
+    if not math.isfinite(found.stribeck_velocity_m_s):
+        del out["stribeck_velocity_m_s"]  # no term, no velocity: the note says why
+        run.notes.append(f"friction: no Stribeck term: {_why_no_stribeck(commanded)}")
+    unphysical = found.unphysical(RESOLVED_SE)
+    if unphysical:
+        run.notes.append(f"friction: the fit is no friction characteristic: its {' and '.join(unphysical)} "
+                         f"term{'s are' if len(unphysical) > 1 else ' is'} negative; no feedforward is suggested")
+    else:
+        _feedforward_note(run, found)
     return out
 
 
-def _worst_speed_miss(points: Sequence[fid.Plateau]) -> str:
-    """'0.32 mm/s for 0.2 mm/s': the point whose carriage speed is furthest, relatively, from its reference's."""
-    worst = max(points, key=lambda p: abs(p.velocity_m_s / p.reference_velocity_m_s - 1.0))
-    return f"{worst.velocity_m_s * 1e3:.3g} mm/s for {worst.reference_velocity_m_s * 1e3:.3g} mm/s"
+def _left_out_summary(reasons: Sequence[tuple[str, str]]) -> str:
+    """'speed not held at 5 (first: 0.323 mm/s for 0.2); flanks changing sides at 12 (first: 40
+    times)': per kind of reason, how many points and the first one's detail."""
+    kinds: dict[str, list[str]] = {}
+    for kind, detail in reasons:
+        if kind:
+            kinds.setdefault(kind, []).append(detail)
+    return "; ".join(f"{kind} at {len(details)} (first: {details[0]})" for kind, details in kinds.items())
+
+
+def _why_no_stribeck(commanded_m_s: np.ndarray) -> str:
+    """Why the fit kept no Stribeck term: too few points or speeds run, or it did not explain enough."""
+    speeds = np.unique(np.abs(commanded_m_s)).size
+    if commanded_m_s.size < fid.MIN_STRIBECK_POINTS:
+        return f"{commanded_m_s.size} points, and the term needs {fid.MIN_STRIBECK_POINTS}"
+    if speeds < 2 * fid.PEAK_SIDE_SPEEDS:
+        return (f"its peak needs {fid.PEAK_SIDE_SPEEDS} speeds below it and {fid.PEAK_SIDE_SPEEDS} above, and the "
+                f"points were run at {speeds}")
+    return ("with it the fit explains no more than its two unknowns would by chance (Bayesian information "
+            "criterion), or its rise comes out negative")
 
 
 def _feedforward_note(run: _Run, found: fid.FrictionFit) -> None:
     """Say what the drive's friction feedforward holds against what was identified, and the
-    ``--set`` options that would commission it so."""
+    ``--set`` options that would commission it so (without a Stribeck term: its rise 0)."""
     names = FEEDFORWARD_PARAMETERS.get(str(run.params["control.drive"]))
     if names is None:
         run.notes.append(f"friction: the {run.params['control.drive']} drive has no friction feedforward to compare")
         return
     values = (found.coulomb_N, found.stribeck_N, found.stribeck_velocity_m_s, found.viscous_Ns_per_m)
-    pairs = [(name, value) for name, value in zip(names, values, strict=True)
-             if name is not None and math.isfinite(value)]
+    errors = (found.coulomb_se_N, found.stribeck_se_N, found.stribeck_se_N, found.viscous_se_Ns_per_m)
+    pairs, unresolved = [], []
+    for name, value, error in zip(names, values, errors, strict=True):
+        if not math.isfinite(value):
+            continue
+        if error > abs(found.stribeck_N if name.endswith("stribeck_velocity_m_s") else value) / RESOLVED_SE:
+            unresolved.append(name)  # within RESOLVED_SE standard errors of zero
+        else:
+            pairs.append((name, value))
     held = ", ".join(f"{name} = {float(run.params[name]):.4g}" for name, _ in pairs)
+    if unresolved:
+        run.notes.append(f"friction: these points do not resolve {', '.join(unresolved)} (the fitted value lies "
+                         f"within {RESOLVED_SE:g} standard errors of zero): no value is suggested for it")
+    if not pairs:
+        return
+    if all(f"{value:.4g}" == f"{float(run.params[name]):.4g}" for name, value in pairs):
+        run.notes.append(f"friction: the feedforward holds {held}, what this run identifies (to 4 digits)")
+        return
     sets = " ".join(f"--set {name}={value:.4g}" for name, value in pairs)
-    run.notes.append(f"friction: the feedforward holds {held}; identified from this run: {sets}")
+    run.notes.append(f"friction: the feedforward holds {held}; this run suggests: {sets}")
 
 
 _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
@@ -748,14 +802,15 @@ def _iso_target_lines(rows: Sequence[Mapping[str, float]]) -> list[str]:
     return lines
 
 
-def _friction_point_lines(rows: Sequence[Mapping[str, float]]) -> list[str]:
-    """The friction characteristic's points: speed, measured force, fitted force, samples averaged."""
+def _friction_point_lines(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The friction characteristic's points: speed, measured force, fitted force, the inertial force
+    taken off, samples averaged, and why a point was left out of the fit."""
     if not rows:
         return []
     lines = ["friction points: speed mm/s, force N (measured), force N (fit), inertial force N (taken off), "
-             "steps averaged"]
-    lines += [f"  {r['velocity_m_s'] * 1e3:9.2f} {r['force_N']:9.1f} {r['fit_N']:9.1f} {r['inertial_N']:9.1f} "
-              f"{r['samples']:6.0f}" for r in rows]
+             "steps averaged, left out because"]
+    lines += [f"  {r['velocity_m_s'] * 1e3:9.2f} {r['force_N']:9.1f} {r.get('fit_N', math.nan):9.1f} "
+              f"{r['inertial_N']:9.1f} {r['samples']:6.0f}  {r['left_out']}".rstrip() for r in rows]
     return lines
 
 

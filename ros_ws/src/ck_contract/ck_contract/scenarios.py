@@ -112,8 +112,8 @@ FRICTION_HOLD_S = 0.6
 """Each constant-speed phase lasts at least this long (s)."""
 FRICTION_SETTLE_S = 0.3
 """The first part of each constant-speed phase the identification leaves out (s): the position
-loop takes about seven of its time constants 1/Kp (0.1 s at Kp = 67/s) to settle after the
-acceleration, the half of the phase that is left is averaged."""
+loop settles in about seven of its time constants 1/Kp after the acceleration (0.1 s at
+Kp = 67/s); 0.3 s is three times that, and the half of the phase that is left is averaged."""
 
 
 def friction_id_cycle(speeds_m_s: tuple[float, ...] = FRICTION_SPEEDS_M_S, hold_s: float = FRICTION_HOLD_S,
@@ -308,6 +308,8 @@ ANALYSIS_SECTIONS: Mapping[str, tuple[str, ...]] = {
     "iso230_2": ("targets_m", "measurements"), "friction": ("settle_s",),
 }
 """The sections of ``analysis`` the groups read, with their fields."""
+ANALYSIS_MINIMA: Mapping[str, float] = {"friction.settle_s": 0.0}
+"""Fields of ``analysis`` sections that have a lower bound (inclusive)."""
 RUN_CHOICES = ("control.drive", "run.scenario", "run.scenario_file")
 """Parameters a run takes from its own arguments, which a scenario's ``overrides`` may not set."""
 
@@ -335,6 +337,10 @@ def _check_analysis(analysis: Mapping[str, Any], where: str) -> None:
                                     f"{', '.join(ANALYSIS_SECTIONS[key])}")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ScenarioError(f"{where}: analysis field '{key}.{field}' = {value!r}; allowed: a finite number")
+            low = ANALYSIS_MINIMA.get(f"{key}.{field}")
+            if low is not None and value < low:
+                raise ScenarioError(f"{where}: analysis field '{key}.{field}' = {value!r}; "
+                                    f"allowed: a number >= {low:g}")
 
 
 def check_scenario(doc: Any, source: str) -> Scenario:
