@@ -47,6 +47,7 @@ def test_strategies_writes_the_table_and_plots_of_every_strategy(tmp_path: Path)
 
 @pytest.mark.parametrize(("args", "named"), [
     (["--scenarios", "warp_speed"], "warp_speed"),
+    (["--scenarios", "friction_id"], "'friction_id'; allowed: one or more of step,"),  # it tests no strategy
     (["--strategies", "sometimes"], "sometimes"),
     (["--set", "slave.preload_min_N=-1"], "slave.preload_min_N"),
 ])

@@ -32,7 +32,7 @@ from ck_analysis.study.runner import StudyResult, run_study
 from ck_analysis.study.spec import STRATEGY, StudySpec, parse_spec, plan
 from ck_contract import params as params_mod
 from ck_contract.errors import BagError, ParameterError
-from ck_contract.scenarios import PAPER_SCENARIOS, SCENARIO_NAMES
+from ck_contract.scenarios import PAPER_SCENARIOS
 
 STRATEGIES: tuple[str, ...] = params_mod.SCHEMA[STRATEGY].choices
 ERROR = "tracking.max_abs_error_um"
@@ -69,8 +69,9 @@ class StrategiesResult:
 
 
 def check_names(scenarios: Sequence[str], strategies: Sequence[str]) -> None:
-    """Refuse an unknown scenario or strategy, naming it (before anything runs)."""
-    for flag, names, allowed in (("--scenarios", scenarios, SCENARIO_NAMES), ("--strategies", strategies, STRATEGIES)):
+    """Refuse an unknown scenario or strategy, naming it (before anything runs); the commissioning
+    scenarios measure the axis rather than test a strategy (no errors, no reversals to compare)."""
+    for flag, names, allowed in (("--scenarios", scenarios, PAPER_SCENARIOS), ("--strategies", strategies, STRATEGIES)):
         bad = [name for name in names if name not in allowed]
         if bad or not names:
             shown = repr(bad[0]) if bad else "nothing"
