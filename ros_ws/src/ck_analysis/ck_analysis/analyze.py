@@ -19,7 +19,7 @@ import numpy as np
 
 from ck_analysis import drive_cost as dc
 from ck_analysis import friction_id as fid
-from ck_analysis import iso230_2
+from ck_analysis import friction_report, iso230_2
 from ck_analysis import metrics as m
 from ck_analysis import standstill as st
 from ck_analysis.bag import BagData, JointStateSeries, read_bag
@@ -505,27 +505,8 @@ def _hold(run: _Run) -> dict[str, float]:
     }
 
 
-FEEDFORWARD_PARAMETERS = {
-    "dual": ("master.friction_ff_N", "master.friction_ff_stribeck_N", "master.friction_ff_stribeck_velocity_m_s",
-             "master.friction_ff_viscous_Ns_per_m"),
-    "single": ("single.friction_ff_N", "master.friction_ff_stribeck_N", "master.friction_ff_stribeck_velocity_m_s",
-               "single.friction_ff_viscous_Ns_per_m"),
-}
-"""Per drive, the parameters of its friction feedforward matching the identified Coulomb level,
-Stribeck rise and breakaway velocity, and viscous coefficient (the one-motor drive has Coulomb and
-viscous levels of its own and takes the Stribeck terms from the master's:
-``ck_master_ctrl_pkg.master_law.single_cascade_params``); the paper's PID drive has none."""
-
-
-RESOLVED_SE = 2.0
-"""A fitted term is resolved by the points when it lies more than this many standard errors from
-zero (about 95 % confidence that it is not zero); an unresolved one is not suggested."""
-
-
 def _friction(run: _Run) -> dict[str, float]:
-    """The friction characteristic from the constant-speed phases (:mod:`ck_analysis.friction_id`),
-    fitted on the points that measure friction alone; what the drive's feedforward holds beside
-    it (a note)."""
+    """The friction characteristic from the constant-speed phases (:mod:`ck_analysis.friction_report`)."""
     spec = _section(run.analysis, "friction")
     if spec is None:
         raise _UnsupportedError("the scenario gives no 'friction' section (its settle_s)")
@@ -535,105 +516,17 @@ def _friction(run: _Run) -> dict[str, float]:
     d = derive(run.params)
     force_N = (run.s.master_torque_Nm + run.s.slave_torque_Nm) * float(run.params["reducer.ratio"]) / d.pitch_radius_m
     meshes = tuple(f for f in (run.s.master_mesh_force_N, run.s.slave_mesh_force_N) if f is not None)
-    points = fid.plateaus(fid.Recording(run.t, run.s.reference_velocity_m_s, run.s.reference_accel_m_s2,
-                                        run.s.carriage_velocity_m_s, force_N, meshes, d.total_mass_kg), settle_s)
-    reasons = [fid.left_out_because(p) for p in points]
-    kept = [p for p, (kind, _) in zip(points, reasons, strict=True) if not kind]
-    rows = [{"reference_velocity_m_s": p.reference_velocity_m_s, "velocity_m_s": p.velocity_m_s,
-             "force_N": p.force_N, "inertial_N": p.inertial_N, "start_s": p.start_s, "end_s": p.end_s,
-             "samples": float(p.samples), "flank_changes": float(p.flank_changes),
-             "left_out": f"{kind} ({detail})" if kind else ""}
-            for p, (kind, detail) in zip(points, reasons, strict=True)]
-    run.tables["friction_points"] = rows
-    if len(points) > len(kept):
-        run.notes.append(f"friction: {len(points) - len(kept)} of {len(points)} points left out of the fit, their "
-                         f"force not friction alone: {_left_out_summary(reasons)}")
-    if len(kept) < fid.MIN_POINTS:
-        raise _UnsupportedError(
-            f"{len(kept)} constant-speed phases measure friction alone (of {len(points)} with {fid.MIN_SAMPLES} steps "
-            f"or more after settle_s = {settle_s:g} s); the fit needs {fid.MIN_POINTS}")
-    velocities = np.array([p.velocity_m_s for p in kept])
-    forces = np.array([p.force_N for p in kept])
-    commanded = np.array([p.reference_velocity_m_s for p in kept])
-    found = fid.fit(velocities, forces, commanded)
-    for row in rows:
-        row["fit_N"] = float(found.force_N(np.array([row["velocity_m_s"]]))[0])
-    up, down = velocities > 0.0, velocities < 0.0
-    out = {
-        "points": float(len(kept)),
-        "coulomb_N": found.coulomb_N,
-        "stribeck_N": found.stribeck_N,
-        "stribeck_velocity_m_s": found.stribeck_velocity_m_s,
-        "viscous_Ns_per_m": found.viscous_Ns_per_m,
-        "coulomb_se_N": found.coulomb_se_N,
-        "stribeck_se_N": found.stribeck_se_N,
-        "viscous_se_Ns_per_m": found.viscous_se_Ns_per_m,
-        "fit_rms_N": found.rms_residual_N,
-        "up_mean_N": float(np.mean(forces[up])) if up.any() else math.nan,
-        "down_mean_N": float(np.mean(-forces[down])) if down.any() else math.nan,
-    }
-    if not math.isfinite(found.stribeck_velocity_m_s):
-        del out["stribeck_velocity_m_s"]  # no term, no velocity: the note says why
-        run.notes.append(f"friction: no Stribeck term: {_why_no_stribeck(commanded)}")
-    unphysical = found.unphysical(RESOLVED_SE)
-    if unphysical:
-        run.notes.append(f"friction: the fit is no friction characteristic: its {' and '.join(unphysical)} "
-                         f"term{'s are' if len(unphysical) > 1 else ' is'} negative; no feedforward is suggested")
-    else:
-        _feedforward_note(run, found)
-    return out
-
-
-def _left_out_summary(reasons: Sequence[tuple[str, str]]) -> str:
-    """'speed not held at 5 (first: 0.323 mm/s for 0.2); flanks changing sides at 12 (first: 40
-    times)': per kind of reason, how many points and the first one's detail."""
-    kinds: dict[str, list[str]] = {}
-    for kind, detail in reasons:
-        if kind:
-            kinds.setdefault(kind, []).append(detail)
-    return "; ".join(f"{kind} at {len(details)} (first: {details[0]})" for kind, details in kinds.items())
-
-
-def _why_no_stribeck(commanded_m_s: np.ndarray) -> str:
-    """Why the fit kept no Stribeck term: too few points or speeds run, or it did not explain enough."""
-    speeds = np.unique(np.abs(commanded_m_s)).size
-    if commanded_m_s.size < fid.MIN_STRIBECK_POINTS:
-        return f"{commanded_m_s.size} points, and the term needs {fid.MIN_STRIBECK_POINTS}"
-    if speeds < 2 * fid.PEAK_SIDE_SPEEDS:
-        return (f"its peak needs {fid.PEAK_SIDE_SPEEDS} speeds below it and {fid.PEAK_SIDE_SPEEDS} above, and the "
-                f"points were run at {speeds}")
-    return ("with it the fit explains no more than its two unknowns would by chance (Bayesian information "
-            "criterion), or its rise comes out negative")
-
-
-def _feedforward_note(run: _Run, found: fid.FrictionFit) -> None:
-    """Say what the drive's friction feedforward holds against what was identified, and the
-    ``--set`` options that would commission it so (without a Stribeck term: its rise 0)."""
-    names = FEEDFORWARD_PARAMETERS.get(str(run.params["control.drive"]))
-    if names is None:
-        run.notes.append(f"friction: the {run.params['control.drive']} drive has no friction feedforward to compare")
-        return
-    values = (found.coulomb_N, found.stribeck_N, found.stribeck_velocity_m_s, found.viscous_Ns_per_m)
-    errors = (found.coulomb_se_N, found.stribeck_se_N, found.stribeck_se_N, found.viscous_se_Ns_per_m)
-    pairs, unresolved = [], []
-    for name, value, error in zip(names, values, errors, strict=True):
-        if not math.isfinite(value):
-            continue
-        if error > abs(found.stribeck_N if name.endswith("stribeck_velocity_m_s") else value) / RESOLVED_SE:
-            unresolved.append(name)  # within RESOLVED_SE standard errors of zero
-        else:
-            pairs.append((name, value))
-    held = ", ".join(f"{name} = {float(run.params[name]):.4g}" for name, _ in pairs)
-    if unresolved:
-        run.notes.append(f"friction: these points do not resolve {', '.join(unresolved)} (the fitted value lies "
-                         f"within {RESOLVED_SE:g} standard errors of zero): no value is suggested for it")
-    if not pairs:
-        return
-    if all(f"{value:.4g}" == f"{float(run.params[name]):.4g}" for name, value in pairs):
-        run.notes.append(f"friction: the feedforward holds {held}, what this run identifies (to 4 digits)")
-        return
-    sets = " ".join(f"--set {name}={value:.4g}" for name, value in pairs)
-    run.notes.append(f"friction: the feedforward holds {held}; this run suggests: {sets}")
+    recording = fid.Recording(run.t, run.s.reference_velocity_m_s, run.s.reference_accel_m_s2,
+                              run.s.carriage_velocity_m_s, force_N, meshes, d.total_mass_kg)
+    try:
+        report = friction_report.identify(recording, settle_s, run.params)
+    except friction_report.NotIdentified as exc:
+        run.tables["friction_points"] = exc.rows
+        run.notes.extend(exc.notes)
+        raise _UnsupportedError(str(exc)) from None
+    run.tables["friction_points"] = report.rows
+    run.notes.extend(report.notes)
+    return report.metrics
 
 
 _COMPUTE: dict[str, Callable[[_Run], dict[str, float]]] = {
@@ -935,21 +828,9 @@ def figures(bag: BagData, result: Mapping[str, Any]) -> list[tuple[str, Any]]:
         fitted = fid.FrictionFit(found.get("coulomb_N", math.nan), found.get("stribeck_N", 0.0),
                                  found.get("stribeck_velocity_m_s", math.nan), found.get("viscous_Ns_per_m", math.nan),
                                  found.get("fit_rms_N", math.nan))
-        drawn.append(("friction", friction_characteristic(result["friction_points"], fitted, _feedforward_of(params),
-                                                          title)))
+        feedforward = friction_report.feedforward_of(params)
+        drawn.append(("friction", friction_characteristic(result["friction_points"], fitted, feedforward, title)))
     return drawn
-
-
-def _feedforward_of(params: Params) -> Callable[[float], float] | None:
-    """Speed (m/s) -> the friction feedforward (N) the run's drive applied, None for a drive without one."""
-    drive = str(params.get("control.drive", "dual"))
-    if drive not in FEEDFORWARD_PARAMETERS:
-        return None
-    from ck_master_ctrl_pkg.friction_ff import FrictionFeedforward
-    from ck_master_ctrl_pkg.master_law import single_cascade_params
-
-    law = FrictionFeedforward(params if drive == "dual" else single_cascade_params(params))
-    return law.force_N
 
 
 def write_plots(path_or_bagdata: str | Path | BagData, result: Mapping[str, Any], plots_dir: str | Path) -> list[Path]:
