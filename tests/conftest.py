@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
+import pty
+import struct
+import termios
 import time
+from collections.abc import Iterator
 
 import pytest
 
@@ -40,3 +45,45 @@ def no_user_domain(monkeypatch: pytest.MonkeyPatch) -> None:
     """No ROS_DOMAIN_ID in the environment: a run in this process leases a free domain of its own
     (the session's domain is held by this process, and a run honours ROS_DOMAIN_ID)."""
     monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+
+
+class Terminal:
+    """A pseudo-terminal 80 columns wide, as a user's: a process writes to :attr:`writer` (its
+    stderr, say), the test reads what it shows."""
+
+    def __init__(self) -> None:
+        self.reader, self.writer = pty.openpty()
+        fcntl.ioctl(self.writer, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
+
+    def hand_over(self) -> None:
+        """Close this process's copy of the writing end, once the process writing to it started:
+        reading then ends when that process has closed it too."""
+        if self.writer >= 0:
+            os.close(self.writer)
+            self.writer = -1
+
+    def read(self) -> bytes:
+        """What the terminal shows next (blocks); b"" once every writer is gone."""
+        try:
+            return os.read(self.reader, 4096)
+        except OSError:  # EIO: no process holds the writing end any more
+            return b""
+
+    def read_all(self) -> bytes:
+        """Everything it shows until every writer is gone."""
+        shown = b""
+        while chunk := self.read():
+            shown += chunk
+        return shown
+
+    def close(self) -> None:
+        self.hand_over()
+        os.close(self.reader)
+
+
+@pytest.fixture
+def terminal() -> Iterator[Terminal]:
+    """A :class:`Terminal`, closed after the test."""
+    shown = Terminal()
+    yield shown
+    shown.close()

@@ -129,17 +129,19 @@ def test_run_and_analyze_json_carry_the_schema_version(bags: tuple[Path, Path], 
     assert next(iter(doc)) == "schema_version"  # the first field, as docs/metrics.md says
 
 
-def test_bench_shows_progress_and_versions_its_json(tmp_path: Path):
+def test_bench_shows_progress_on_a_terminal_and_versions_its_json(tmp_path: Path, terminal):
     args = ("bench", "--sections", "executors", "--realtime-priorities", "", "--repeats", "1", "--rates", "1000",
             "--duration", "0.05", "--executors", "direct",
-            "--json", tmp_path / "b.json")
-    done = ckdrive_cli(*args)
-    assert done.returncode == 0, done.stderr
-    assert "ckdrive bench" in done.stderr and "2/2" in done.stderr
-    bench = json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))
-    assert bench["schema_version"] == 2 and next(iter(bench)) == "schema_version"
-    quiet = ckdrive_cli(*args, "--no-progress")
-    assert quiet.returncode == 0 and "ckdrive bench" not in quiet.stderr
+            "--json", str(tmp_path / "b.json"))
+    bench = subprocess.Popen([CKDRIVE, *args], stdout=subprocess.DEVNULL, stderr=terminal.writer)
+    terminal.hand_over()
+    shown = terminal.read_all().decode()
+    assert bench.wait(timeout=300) == 0, shown
+    assert "ckdrive bench" in shown and "2/2" in shown
+    doc = json.loads((tmp_path / "b.json").read_text(encoding="utf-8"))
+    assert doc["schema_version"] == 2 and next(iter(doc)) == "schema_version"
+    piped = ckdrive_cli(*args)  # stderr a pipe: no bar
+    assert piped.returncode == 0 and "ckdrive bench" not in piped.stderr
 
 
 def test_a_printed_scenario_runs_as_a_scenario_file_and_plays_the_built_in(tmp_path: Path):

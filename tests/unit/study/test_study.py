@@ -295,46 +295,30 @@ def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: P
 
 
 @pytest.mark.parametrize("delay_s", [0.0, 0.05, 0.2])
-def test_ctrl_c_while_the_pool_starts_ends_the_study_on_one_line(tmp_path: Path, delay_s: float) -> None:
+def test_ctrl_c_while_the_pool_starts_ends_the_study_on_one_line(tmp_path: Path, delay_s: float, terminal) -> None:
     """Ctrl-C right after the progress bar appears on the terminal, while the fork server imports
     the worker module and the workers start: the study's one line, and no traceback of a dying
     server or worker."""
-    import fcntl
-    import pty
-    import struct
-    import termios
-
     spec = tmp_path / "mc.yaml"
     spec.write_text("seed: 5\nsamples: 200\nscenarios: [step]\n"
                     "parameters:\n  carriage.mass_kg: {uniform: {low: 9500.0, high: 10500.0}}\n", encoding="utf-8")
-    terminal, their_end = pty.openpty()  # the bar is drawn on a terminal only, one 80 columns wide here
-    fcntl.ioctl(their_end, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 80, 0, 0))
     study = subprocess.Popen([CKDRIVE, "study", str(spec), "--out", str(tmp_path / "out"), "--no-bags", "--workers",
-                              "2"], stdout=subprocess.PIPE, stderr=their_end, start_new_session=True,
+                              "2"], stdout=subprocess.PIPE, stderr=terminal.writer, start_new_session=True,
                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    os.close(their_end)
-
-    def read_terminal() -> bytes:
-        try:
-            return os.read(terminal, 4096)
-        except OSError:  # EIO: every writer of the terminal is gone
-            return b""
-
+    terminal.hand_over()  # the bar is drawn on a terminal only
     try:
         seen = b""
         while b"study:" not in seen:
-            chunk = read_terminal()
+            chunk = terminal.read()
             assert chunk, seen
             seen += chunk
         time.sleep(delay_s)
         os.killpg(study.pid, signal.SIGINT)
         study.communicate(timeout=120)
-        while chunk := read_terminal():
-            seen += chunk
+        seen += terminal.read_all()
     finally:
         study.kill()
         study.wait()
-        os.close(terminal)
     lines = [line for line in seen.decode().replace("\r", "\n").splitlines()
              if line.strip() and not line.startswith(("study:", "planning:"))]
     assert study.returncode == 128 + signal.SIGINT and lines == ["error: interrupted by SIGINT"], lines
