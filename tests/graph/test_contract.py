@@ -169,6 +169,40 @@ def test_an_outside_node_whose_writer_does_not_match_is_named_with_what_is_wrong
            f"'/ck/master/torque_command' (from 'master'): {said}" in output, output
 
 
+class ReplacedMaster(HoldPositionMaster):
+    """An outside master whose torque publisher is first of the wrong type (std_msgs/Float64), as a
+    first try of one's own node is, and after a while the contract's: destroyed at 3 s, the right
+    one made at 5 s, as a user stops the wrong node and starts the right one."""
+
+    def __init__(self, context: Context) -> None:
+        super().__init__(context)
+        self.node.destroy_publisher(self.torque_pub)
+        self.torque_pub = self.node.create_publisher(Float64, "master/torque_command", LOCKSTEP)
+        self.made_s = time.monotonic()
+        self.stage = "wrong"
+
+    def announce_when_matched(self) -> None:
+        elapsed_s = time.monotonic() - self.made_s
+        if self.stage == "wrong" and elapsed_s > 3.0:
+            self.node.destroy_publisher(self.torque_pub)
+            self.stage = "none"
+        elif self.stage == "none" and elapsed_s > 5.0:
+            self.torque_pub = self.node.create_publisher(JointState, "master/torque_command", LOCKSTEP)
+            self.stage = "right"
+        if self.stage == "right":
+            super().announce_when_matched()
+
+
+def test_a_writer_of_the_wrong_type_replaced_by_the_right_one_is_not_taken_for_the_run_s(tmp_path: Path) -> None:
+    """The wrong writer is named while the run waits; once the right one replaces it, the run
+    takes that one as the topic's writer and completes (the wrong one was never pinned)."""
+    bag = tmp_path / "replaced.mcap"
+    code, output, master = run_with_outside_master(bag, ReplacedMaster, "--set", "lockstep.start_timeout_s=30")
+    assert code == 0, output
+    assert run_status(bag)["complete"] == "true"
+    assert len(master.torques_Nm) == int(run_status(bag)["n_steps"])
+
+
 def test_an_outside_master_in_a_composed_run_gives_the_bag_of_a_processes_run(tmp_path: Path) -> None:
     """The rest of the graph in one process (composed) or in one process per node: the same
     outside master gives the same messages on every topic, its own as it sent them."""

@@ -46,7 +46,7 @@ from ck_contract.node_params import LIVE_PARAMETERS, NODE_PARAMETERS, PARAMETER_
 from ck_contract.records import Fields
 from ck_contract.scenarios import Scenario, load_scenario
 from ck_contract.timebase import n_steps, period_ns, stamp_ns
-from ck_contract.writers import WriterGuard, unmatched_writer
+from ck_contract.writers import WriterGuard, type_name, unmatched_writer
 
 READY_TOPIC = "lockstep/ready"
 PROGRESS_TOPIC = "recorder/progress"
@@ -402,7 +402,8 @@ class LockstepNode(Node):
         GID, see :class:`ck_contract.writers.WriterGuard`) is on one of this node's lockstep inputs
         (its messages would corrupt the run)."""
         if self._writer_guard is None:
-            guarded = [(sub.topic_name, expected) for sub, expected in self.guarded_subscriptions()]
+            guarded = [(sub.topic_name, expected, type_name(sub.msg_type))
+                       for sub, expected in self.guarded_subscriptions()]
             self._writer_guard = WriterGuard(self, guarded, self.get_namespace())
         foreign = self._writer_guard.foreign()
         if foreign:

@@ -2,10 +2,12 @@
 
 Every topic of the contract has exactly one publisher, a node of the run. A reader checks the
 publisher endpoints the graph reports for each topic it relies on; it pins the GID of the first
-sole endpoint with the expected node name and namespace, and from then on any other endpoint is
-foreign, whatever its name (a node may be called ``injector`` and sit in ``/ck`` without being the
-run's injector). Before a writer is pinned, an endpoint with another node's name, or a second
-endpoint, is foreign as well.
+sole endpoint with the expected node name and namespace and the topic's message type, and from
+then on any other endpoint is foreign, whatever its name (a node may be called ``injector`` and
+sit in ``/ck`` without being the run's injector). Before a writer is pinned, an endpoint with
+another node's name, or a second endpoint, is foreign as well. An endpoint of the expected node
+with another message type is not pinned (no message of it reaches the reader, and the start
+barrier names it as a writer of the wrong type), so the node that replaces it is the run's.
 
 Per-message writer identity is not checked here: rclpy's EventsExecutor hands a raw callback the
 bytes only (no message info, so no publisher GID). Readers keep foreign messages out by what the
@@ -33,10 +35,11 @@ def gid_hex(gid: Sequence[int]) -> str:
 
 
 class WriterGuard:
-    """Checks that each of ``topics`` (``(resolved topic, expected publishing node)``) has only its
-    writer: one endpoint, of node ``expected`` in ``namespace``, the same endpoint all run long."""
+    """Checks that each of ``topics`` (``(resolved topic, expected publishing node, its message
+    type)``) has only its writer: one endpoint, of node ``expected`` in ``namespace``, of the
+    topic's type, the same endpoint all run long."""
 
-    def __init__(self, node: Node, topics: Sequence[tuple[str, str]], namespace: str) -> None:
+    def __init__(self, node: Node, topics: Sequence[tuple[str, str, str]], namespace: str) -> None:
         self._node = node
         self._topics = list(topics)
         self._namespace = namespace
@@ -51,8 +54,8 @@ class WriterGuard:
         """A description of the foreign publishers of the first topic that has any; '' when every
         topic has only its writer."""
         now = time.monotonic()
-        for topic, expected in self._topics:
-            foreign = self._foreign_on(topic, expected, self._node.get_publishers_info_by_topic(topic))
+        for topic, expected, msg_type in self._topics:
+            foreign = self._foreign_on(topic, expected, msg_type, self._node.get_publishers_info_by_topic(topic))
             unnamed = {bytes(info.endpoint_gid) for info in foreign if info.node_name == UNKNOWN_NODE_NAME}
             if unnamed and len(unnamed) == len(foreign):
                 first_s = min(self._unnamed_since.setdefault(gid, now) for gid in unnamed)
@@ -71,7 +74,8 @@ class WriterGuard:
                          for info in self._node.get_publishers_info_by_topic(topic)
                          if bytes(info.endpoint_gid) != pinned)
 
-    def _foreign_on(self, topic: str, expected: str, infos: list[TopicEndpointInfo]) -> list[TopicEndpointInfo]:
+    def _foreign_on(self, topic: str, expected: str, msg_type: str,
+                    infos: list[TopicEndpointInfo]) -> list[TopicEndpointInfo]:
         pinned = self._writers.get(topic)
         if pinned is not None:
             return [info for info in infos if bytes(info.endpoint_gid) != pinned]
@@ -79,10 +83,11 @@ class WriterGuard:
             named_otherwise = [info for info in infos if not self._is_expected(info, expected)]
             return named_otherwise or infos  # same names: which one is the run's cannot be told
         if len(infos) == 1 and infos[0].node_name != UNKNOWN_NODE_NAME:
-            if self._is_expected(infos[0], expected):
+            if not self._is_expected(infos[0], expected):
+                return infos
+            if infos[0].topic_type == msg_type:
                 self._writers[topic] = bytes(infos[0].endpoint_gid)
-                return []
-            return infos
+            return []  # of another type: no writer of the run's, which the start barrier says
         return []  # no writer yet, or discovery has not told whose endpoint it is
 
     def _is_expected(self, info: TopicEndpointInfo, expected: str) -> bool:

@@ -105,8 +105,8 @@ class RecorderNode(Node):
         self.refused = 0
         """Messages not recorded: not from the topic's writer."""
         self._refused_first: tuple[str, int, int, float] | None = None
-        self._writers = WriterGuard(self, [(self.resolve_topic_name(s.name), s.publisher) for s in t.TOPICS],
-                                    self.get_namespace())
+        self._writers = WriterGuard(self, [(self.resolve_topic_name(s.name), s.publisher, s.msg_type)
+                                           for s in t.TOPICS], self.get_namespace())
 
     def _on_message(self, topic: str) -> Any:
         """Callback recording the payloads of ``topic`` (its resolved name). Every
