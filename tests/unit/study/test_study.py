@@ -233,8 +233,9 @@ def test_a_table_no_study_wrote_and_workers_with_a_scheduler_are_refused_on_one_
                   "tcp://127.0.0.1:8786")
     assert both.returncode == 1 and both.stderr.strip().count("\n") == 0, both.stderr
     assert "workers = 2 with scheduler 'tcp://127.0.0.1:8786'" in both.stderr
-    bad = _study(str(spec_file), "--out", str(tmp_path / "bad"), "--scheduler", "tcp://127.0.0.1:notaport")
-    assert bad.returncode == 1 and "not an address" in bad.stderr and "int()" not in bad.stderr
+    for address in ("tcp://127.0.0.1:notaport", "127.0.0.1:8786", "tcp://127.0.0.1"):  # no port; no scheme
+        bad = _study(str(spec_file), "--out", str(tmp_path / "bad"), "--scheduler", address)
+        assert bad.returncode == 1 and "not an address" in bad.stderr and "int()" not in bad.stderr, bad.stderr
     assert not (tmp_path / "both").exists() and not (tmp_path / "bad").exists()
 
 

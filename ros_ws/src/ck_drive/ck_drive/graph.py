@@ -380,9 +380,8 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
             # A stopped node is named first: the others only wait for it (and time out).
             for role, child in children.items():
                 if child.poll() is None and is_stopped(child.pid):
-                    outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
                     raise NodeFailure(role, f"process {child.pid} is stopped (SIGSTOP, SIGTSTP or a debugger); "
-                                            f"its topics {outputs} went quiet (recorded: {recorder.quiet_topics()})")
+                                            f"{_its_topics(role)} went quiet (recorded: {recorder.quiet_topics()})")
             # A node fails when it exits non-zero, or as soon as it reports an error (it may take
             # a while to exit, or hang doing so).
             for role, child in children.items():
@@ -401,9 +400,8 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 state = "has not exited yet" if code is None else describe_exit(code)
                 if own:
                     raise NodeFailure(role, f"{own} (process {child.pid} {state})")
-                outputs = ", ".join(repr(x) for x in wiring.OUTPUTS[role])
                 raise NodeFailure(role, f"process {child.pid} {state}; "
-                                        f"its topics {outputs} went quiet (recorded: {recorder.quiet_topics()})")
+                                        f"{_its_topics(role)} went quiet (recorded: {recorder.quiet_topics()})")
 
         def record() -> int:
             # The recorder's own thread, and the DDS threads its context starts, at a lower priority.
@@ -427,13 +425,19 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
             except subprocess.TimeoutExpired:
                 code = None
             if code not in (0, None):
-                raise NodeFailure(role, f"process {child.pid} {describe_exit(code)} after the run: "
-                                        f"{last_error_line(logs[role])}")
+                raise NodeFailure(role, f"process {child.pid} {describe_exit(code)} after the run's last step: "
+                                        f"{last_error_line(logs[role]) or 'its log holds no error line'}")
         return steps
     finally:
         stop_children(children)
         run.close()
         shm_sweep.sweep(since_s)  # as a run removes its other temporary files: without a word
+
+
+def _its_topics(role: str) -> str:
+    """"its topic 'dob/estimate'" or "its topics 'a', 'b'": what ``role`` publishes."""
+    outputs = wiring.OUTPUTS[role]
+    return f"its topic{'' if len(outputs) == 1 else 's'} " + ", ".join(repr(x) for x in outputs)
 
 
 def is_stopped(pid: int) -> bool:

@@ -152,16 +152,18 @@ def connect(address: str) -> Client:
 
     allowed = "allowed: the address of a running Dask scheduler, e.g. tcp://HOST:8786"
     try:
+        if "://" not in address:
+            raise ValueError(address)  # Dask would take it as tcp://, the docs ask for the scheme
         scheme, location = parse_address(address)
         if scheme in ("tcp", "tls"):
-            parse_host_port(location, 8786)
+            parse_host_port(location)  # the port too: no default
     except ValueError:
         raise CkDriveError(f"scheduler {address!r}: not an address (SCHEME://HOST:PORT, the port a number); "
                            f"{allowed}") from None
     if not location:
         raise CkDriveError(f"scheduler {address!r}: not an address; {allowed}")
     if scheme in ("tcp", "tls"):
-        host, port = parse_host_port(location, 8786)
+        host, port = parse_host_port(location)
         try:
             socket.create_connection((host, port), timeout=DASK_PROBE_TIMEOUT_S).close()
         except (ConnectionRefusedError, socket.gaierror) as exc:

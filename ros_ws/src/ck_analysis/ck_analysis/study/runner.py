@@ -33,6 +33,7 @@ from ck_analysis.study.plots import write_plots
 from ck_analysis.study.spec import Case, StudySpec, plan
 from ck_analysis.study.summary import summarize
 from ck_contract.errors import BagError, ParameterError
+from ck_contract.wording import counted
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -99,9 +100,10 @@ def run_study(
     try:
         result = _run_planned(spec, cases, out_dir, bags, client, workers, show_progress, plots)
         if client is None:
-            engine = f"local pool of {workers} workers"
+            engine = f"local pool of {counted(workers, 'worker')}"
         else:
-            engine = f"Dask scheduler {scheduler} ({len(client.scheduler_info().get('workers', {}))} workers)"
+            workers_now = len(client.scheduler_info().get("workers", {}))
+            engine = f"Dask scheduler {scheduler} ({counted(workers_now, 'worker')})"
         return replace(result, engine=engine)
     finally:
         if client is not None:
