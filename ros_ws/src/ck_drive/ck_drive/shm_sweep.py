@@ -7,9 +7,9 @@ the named semaphore ``sem.fastrtps_port<N>_mutex``). A participant that ends cle
 no other process still uses; one that is killed (SIGKILL, or a stop past its grace) leaves them
 all, and later participants open the same port numbers again (the low ports 7000-7005 appeared
 for runs in different domains alike). A segment or port is left over when no process maps any of
-its files or holds one open: Fast DDS maps segments and rings while it uses them and keeps their lock files open, so
-``/proc/<pid>/maps`` and ``/proc/<pid>/fd`` show every live user (of the processes this user may
-read: the files of other users are theirs, and the sweep skips them). A port's semaphore is open
+its files or holds one open: Fast DDS maps segments and rings while it uses them and keeps their
+lock files open, so ``/proc/<pid>/maps`` and ``/proc/<pid>/fd`` show every live user (of the
+processes this user may read: the files of other users are theirs, and the sweep skips them). A port's semaphore is open
 only while the port is locked, so it is judged with its port, never alone.
 """
 
