@@ -43,8 +43,8 @@ from ck_contract.errors import BagError, CkDriveError, ParameterError, ScenarioE
 from ck_contract.pacing import status_summary
 from ck_contract.params import Params
 from ck_contract.scenarios import ANALYSIS_GROUPS as GROUPS
-from ck_contract.scenarios import ANALYSIS_MINIMA
 from ck_contract.scenarios import DEFAULT_ANALYSIS_GROUPS as DEFAULT_GROUPS
+from ck_contract.scenarios import below_minimum
 from ck_contract.timebase import period_ns
 from ck_contract.topics import find_topic
 from ck_plant_pkg.lumped import static_stiffness_N_per_m
@@ -100,7 +100,13 @@ def _finite_number(value: Any, where: str) -> float:
 
 
 def _number(spec: Spec, group: str, field: str) -> float:
-    return _finite_number(spec.get(field), f"{group}.{field}")
+    """Field ``field`` of section ``group``: a finite number, at least its bound where the scenario
+    format gives one (``below_minimum``; a bag's own scenario was never checked before its run)."""
+    value = _finite_number(spec.get(field), f"{group}.{field}")
+    refused = below_minimum(f"{group}.{field}", value)
+    if refused is not None:
+        raise ScenarioError(f"scenario {refused}")
+    return value
 
 
 def _section(analysis: Spec, name: str) -> Spec | None:
@@ -511,8 +517,6 @@ def _friction(run: _Run) -> dict[str, float]:
     if spec is None:
         raise _UnsupportedError("the scenario gives no 'friction' section (its settle_s)")
     settle_s = _number(spec, "friction", "settle_s")
-    if settle_s < ANALYSIS_MINIMA["friction.settle_s"]:  # a bag's own scenario, never checked before its run
-        raise ScenarioError(f"scenario analysis field 'friction.settle_s' = {settle_s!r}; allowed: a number >= 0")
     d = derive(run.params)
     force_N = (run.s.master_torque_Nm + run.s.slave_torque_Nm) * float(run.params["reducer.ratio"]) / d.pitch_radius_m
     meshes = tuple(f for f in (run.s.master_mesh_force_N, run.s.slave_mesh_force_N) if f is not None)

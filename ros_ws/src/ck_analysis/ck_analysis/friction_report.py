@@ -77,8 +77,8 @@ def identify(rec: fid.Recording, settle_s: float, params: Mapping[str, Any]) -> 
     forces = np.array([p.force_N for p in kept])
     commanded = np.array([p.reference_velocity_m_s for p in kept])
     found = fid.fit(velocities, forces, commanded)
-    for row in rows:
-        row["fit_N"] = float(found.force_N(np.array([row["velocity_m_s"]]))[0])
+    for row, fit_N in zip(rows, found.force_N(np.array([p.velocity_m_s for p in points])), strict=True):
+        row["fit_N"] = float(fit_N)
     up, down = velocities > 0.0, velocities < 0.0
     metrics = {
         "points": float(len(kept)),

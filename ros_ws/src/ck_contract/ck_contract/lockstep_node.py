@@ -62,9 +62,9 @@ WAIT_QUIET_S = 1.0
 comes together at once logs nothing."""
 
 
-WAITING_REASONS = ("still waiting after ", "waited ")
+STILL_WAITING, WAITED = WAITING_REASONS = ("still waiting after ", "waited ")
 """How the reason of a node that failed waiting for another node's input begins (start barrier,
-then a step: :meth:`LockstepNode.check_timeout`)."""
+then a step: :meth:`LockstepNode.check_timeout` writes them)."""
 
 
 def failed_waiting(reason: str) -> bool:
@@ -355,7 +355,7 @@ class LockstepNode(Node):
         if self.step == 0 and waited_s > self.start_timeout_s:
             what = "; ".join(self.unmatched()) if not self._announced else (
                 self.waiting_at_start() or "step 0 of its inputs")
-            self.failure = NodeFailure(self.role, f"still waiting after lockstep.start_timeout_s = "
+            self.failure = NodeFailure(self.role, f"{STILL_WAITING}lockstep.start_timeout_s = "
                                                   f"{self.start_timeout_s:g} s for {what}")
             raise self.failure
         if not self._announced or self.step == 0:
@@ -364,7 +364,7 @@ class LockstepNode(Node):
             quiet = ", ".join(f"{name!r} (from {node!r})" for name, node in self.waiting_for(self.step))
             self.failure = NodeFailure(
                 self.role,
-                str(LockstepTimeout(f"waited {waited_s:.1f} s for step {self.step}: no message on {quiet}")),
+                str(LockstepTimeout(f"{WAITED}{waited_s:.1f} s for step {self.step}: no message on {quiet}")),
             )
             raise self.failure
 

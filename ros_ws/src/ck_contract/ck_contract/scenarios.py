@@ -310,6 +310,15 @@ ANALYSIS_SECTIONS: Mapping[str, tuple[str, ...]] = {
 """The sections of ``analysis`` the groups read, with their fields."""
 ANALYSIS_MINIMA: Mapping[str, float] = {"friction.settle_s": 0.0}
 """Fields of ``analysis`` sections that have a lower bound (inclusive)."""
+
+
+def below_minimum(name: str, value: float) -> str | None:
+    """"analysis field 'friction.settle_s' = -0.1; allowed: a number >= 0" when ``value`` of the
+    section field ``name`` (``section.field``) is below its bound; None when it is not, or has none."""
+    low = ANALYSIS_MINIMA.get(name)
+    if low is None or value >= low:
+        return None
+    return f"analysis field {name!r} = {value!r}; allowed: a number >= {low:g}"
 RUN_CHOICES = ("control.drive", "run.scenario", "run.scenario_file")
 """Parameters a run takes from its own arguments, which a scenario's ``overrides`` may not set."""
 
@@ -337,10 +346,9 @@ def _check_analysis(analysis: Mapping[str, Any], where: str) -> None:
                                     f"{', '.join(ANALYSIS_SECTIONS[key])}")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ScenarioError(f"{where}: analysis field '{key}.{field}' = {value!r}; allowed: a finite number")
-            low = ANALYSIS_MINIMA.get(f"{key}.{field}")
-            if low is not None and value < low:
-                raise ScenarioError(f"{where}: analysis field '{key}.{field}' = {value!r}; "
-                                    f"allowed: a number >= {low:g}")
+            refused = below_minimum(f"{key}.{field}", value)
+            if refused is not None:
+                raise ScenarioError(f"{where}: {refused}")
 
 
 def check_scenario(doc: Any, source: str) -> Scenario:

@@ -155,17 +155,15 @@ def connect(address: str) -> Client:
         if "://" not in address:
             raise ValueError(address)  # Dask would take it as tcp://, the docs ask for the scheme
         scheme, location = parse_address(address)
-        if scheme in ("tcp", "tls"):
-            parse_host_port(location)  # the port too: no default
+        endpoint = parse_host_port(location) if scheme in ("tcp", "tls") else None  # the port too: no default
     except ValueError:
         raise CkDriveError(f"scheduler {address!r}: not an address (SCHEME://HOST:PORT, the port a number); "
                            f"{allowed}") from None
     if not location:
         raise CkDriveError(f"scheduler {address!r}: not an address; {allowed}")
-    if scheme in ("tcp", "tls"):
-        host, port = parse_host_port(location)
+    if endpoint is not None:
         try:
-            socket.create_connection((host, port), timeout=DASK_PROBE_TIMEOUT_S).close()
+            socket.create_connection(endpoint, timeout=DASK_PROBE_TIMEOUT_S).close()
         except (ConnectionRefusedError, socket.gaierror) as exc:
             why = "nothing listens there (connection refused)" if isinstance(exc, ConnectionRefusedError) else \
                 f"the host name does not resolve ({exc.strerror})"
@@ -175,8 +173,7 @@ def connect(address: str) -> Client:
     try:
         return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; allowed: the address of a running "
-                           "Dask scheduler, e.g. tcp://HOST:8786") from None
+        raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; {allowed}") from None
 
 
 def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> Iterator[dict[str, Any]]:
