@@ -157,7 +157,8 @@ sys.exit(main())
 
 def test_a_node_whose_teardown_hangs_ends_itself(tmp_path: Path) -> None:
     """As the shutdown of Fast DDS's participant once spun for minutes, deaf to signals: the
-    process writes its stacks and exits 1 after SHUTDOWN_LIMIT_S, instead of staying forever."""
+    process writes its stacks and exits 1 after SHUTDOWN_LIMIT_S, instead of staying forever.
+    While it tears down, all its threads run on one CPU (ck_contract.teardown)."""
     from ck_contract.executable import SHUTDOWN_LIMIT_S
 
     lease = DomainLease()
@@ -168,8 +169,11 @@ def test_a_node_whose_teardown_hangs_ends_itself(tmp_path: Path) -> None:
             env={**os.environ, **lease.env()}, cwd=tmp_path, stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         time.sleep(WAIT_S)
+        running_on = _cpus_of_threads(node.pid)
         node.send_signal(signal.SIGTERM)
         stopped = time.monotonic()
+        time.sleep(2.0)
+        tearing_down_on = _cpus_of_threads(node.pid)
         _out, err = node.communicate(timeout=SHUTDOWN_LIMIT_S + 30)
         took_s = time.monotonic() - stopped
     finally:
@@ -181,3 +185,11 @@ def test_a_node_whose_teardown_hangs_ends_itself(tmp_path: Path) -> None:
     assert "node master: stopped (SIGTERM)" in err and "Timeout (0:00:10)!" in err, err
     assert "in spin_standalone" in err  # the stack says where it hung
     assert took_s >= SHUTDOWN_LIMIT_S
+    assert len(running_on) > 5 and set(running_on.values()) == {frozenset(os.sched_getaffinity(0))}
+    assert len(tearing_down_on) > 5 and len(set(tearing_down_on.values())) == 1, tearing_down_on
+    assert len(next(iter(tearing_down_on.values()))) == 1
+
+
+def _cpus_of_threads(pid: int) -> dict[int, frozenset[int]]:
+    """The CPUs each thread of process ``pid`` may run on."""
+    return {int(tid): frozenset(os.sched_getaffinity(int(tid))) for tid in os.listdir(f"/proc/{pid}/task")}

@@ -4,8 +4,7 @@ SIGINT or SIGTERM with the code a shell gives a process those signals end (130, 
 rclpy handles SIGINT (``KeyboardInterrupt`` or ``ExternalShutdownException``); SIGTERM raises
 :class:`Terminated` in the main thread, so the node closes what it holds (the recorder its bag)
 before it exits. The shutdown itself is bounded (:func:`bounded_shutdown`): a process whose ROS
-teardown hangs (seen once: Fast DDS's participant teardown spinning at full CPU, deaf to signals,
-after a failed run) ends itself.
+teardown hangs ends itself, and its threads share one CPU meanwhile (:mod:`ck_contract.teardown`).
 """
 
 from __future__ import annotations
@@ -22,6 +21,8 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+
+from ck_contract.teardown import one_cpu
 
 SIGINT_CODE, SIGTERM_CODE = 128 + signal.SIGINT, 128 + signal.SIGTERM
 SHUTDOWN_LIMIT_S = 10.0
@@ -64,11 +65,13 @@ def raise_on_sigterm() -> None:
 
 @contextmanager
 def bounded_shutdown(limit_s: float = SHUTDOWN_LIMIT_S) -> Iterator[None]:
-    """Within the block, a process still there after ``limit_s`` writes "Timeout" and every
-    thread's stack to stderr and exits 1 (``faulthandler``: a C watchdog thread, which runs even
-    while the main thread is stuck in C code holding the GIL, where no signal handler runs)."""
+    """Within the block, the process's threads share one CPU (:func:`ck_contract.teardown.one_cpu`),
+    and a process still there after ``limit_s`` writes "Timeout" and every thread's stack to
+    stderr and exits 1 (``faulthandler``: a C watchdog thread, which runs even while the main
+    thread is stuck in C code holding the GIL, where no signal handler runs)."""
     faulthandler.dump_traceback_later(limit_s, exit=True)
     try:
-        yield
+        with one_cpu():
+            yield
     finally:
         faulthandler.cancel_dump_traceback_later()

@@ -30,6 +30,7 @@ from ck_contract import transport, wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.lockstep_node import READY_TOPIC, LockstepNode, NodeFailure, failed_waiting
 from ck_contract.log_dir import use_log_dir
+from ck_contract.teardown import one_cpu
 from ck_contract.topics import NAMESPACE, resolved
 from ck_drive import shm_sweep
 from ck_drive.bag_writer import BagWriter
@@ -242,9 +243,10 @@ def run_composed(
             try:
                 return run.spin(executor, recorder, nodes, lambda: None)
             finally:
-                executor.shutdown()
-                for n in [recorder, *nodes]:
-                    n.destroy_node()
+                with one_cpu():  # the last node takes the DDS participant with it
+                    executor.shutdown()
+                    for n in [recorder, *nodes]:
+                        n.destroy_node()
     finally:
         run.close()
 
@@ -414,8 +416,9 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 try:
                     return run.spin(executor, recorder, [], check)
                 finally:
-                    executor.shutdown()
-                    recorder.destroy_node()
+                    with one_cpu():  # the recorder takes the DDS participant with it
+                        executor.shutdown()
+                        recorder.destroy_node()
 
         recorder: RecorderNode
         steps = run_in_thread(record, run.stop)

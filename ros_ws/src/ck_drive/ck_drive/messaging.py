@@ -176,6 +176,7 @@ def serve(pattern_name: str, role: str, steps: int, pace: float, report_path: Pa
     launcher does not wait for."""
     from ck_contract import messages, pacing, transport
     from ck_contract.log_dir import use_log_dir
+    from ck_contract.teardown import one_cpu
     from ck_contract.timebase import period_ns
 
     transport.use_graph_profiles()
@@ -271,9 +272,10 @@ def serve(pattern_name: str, role: str, steps: int, pace: float, report_path: Pa
         partial.write_text(json.dumps(report), encoding="utf-8")
         partial.replace(report_path)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
+        with one_cpu():  # the node takes the DDS participant with it
+            executor.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown()
 
 
 def _barrier(executor: Any, pubs: dict[str, Any], subs: list[Any], pattern: Pattern, ready: set[str],

@@ -26,6 +26,7 @@ from ck_contract import cdr
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
 from ck_contract.log_dir import use_log_dir
+from ck_contract.teardown import one_cpu
 from ck_drive.bag_writer import MAGIC
 from ck_drive.domains import DomainLease
 from ck_drive.taps import Tap
@@ -269,6 +270,7 @@ def play(
                 publisher.wait_for_all_acked(Duration(seconds=2.0))
             return played
         finally:
-            node.destroy_node()
+            with one_cpu():  # the node takes the DDS participant with it
+                node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
