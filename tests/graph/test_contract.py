@@ -128,7 +128,9 @@ class FallsSilentMaster(HoldPositionMaster):
 
 def test_an_outside_node_that_falls_silent_is_named_not_the_nodes_that_waited_for_it(tmp_path: Path) -> None:
     """The nodes waiting for the silent master fail on lockstep.timeout_s; the run names the
-    master, whose topics the recorder holds the fewest messages of, and what the waiting node said."""
+    master, whose topics the recorder holds the fewest messages of, and what the waiting node said.
+    Which node times out first is a race (seen: a node waiting for the master's step 50, and the
+    injector, which had answered step 50, waiting for the plant's step 51)."""
     bag = tmp_path / "silent.mcap"
     code, output, master = run_with_outside_master(bag, FallsSilentMaster, "--set", "lockstep.timeout_s=2")
     assert code == 1, output
@@ -136,8 +138,8 @@ def test_an_outside_node_that_falls_silent_is_named_not_the_nodes_that_waited_fo
     assert error.startswith("error: run failed: node 'master' failed: its output went missing first (recorded: "), \
         error
     assert f"after {FallsSilentMaster.SILENT_AFTER_STEPS} messages); node " in error, error
-    assert re.search(r"node '\w+' reported: waited \d+\.\d s for step 50: no message on 'master/torque_command' "
-                     r"\(from 'master'\)", error), error
+    assert re.search(r"node '\w+' reported: waited \d+\.\d s for step 5[01]: no message on '[\w/]+' "
+                     r"\(from '\w+'\)", error), error
     assert run_status(bag)["complete"] == "false"
     assert len(master.torques_Nm) == FallsSilentMaster.SILENT_AFTER_STEPS
 

@@ -2,12 +2,12 @@
 
 Fast DDS 2.14 deletes a participant by waiting, under its getter mutex, until no discovery
 callback is running (``DomainParticipant::set_listener``); a reception thread that ends such a
-callback needs that mutex to say so. Seen, about once in 200 node teardowns when the nodes of a
-run leave together (they send each other the removal of their endpoints): the main thread
-running in ``set_listener`` under ``destroy_node``, a reception thread in ``onReaderDiscovery``
-waiting for the mutex, for more than 40 s. The reception thread, woken on another CPU as the
-mutex is let go, finds it taken again. With every thread on the CPU the deleting thread runs on,
-it runs in the deleting thread's place.
+callback needs that mutex to say so. Seen, a few times in a thousand node teardowns when the
+nodes of a run leave together (they send each other the removal of their endpoints): the main
+thread running in ``set_listener`` under ``destroy_node``, a reception thread in
+``onReaderDiscovery`` waiting for the mutex, for more than 40 s. The reception thread, woken on
+another CPU as the mutex is let go, finds it taken again. With every thread on the CPU the
+deleting thread runs on, it runs in the deleting thread's place.
 """
 
 from __future__ import annotations
