@@ -271,9 +271,10 @@ def test_a_scheduler_without_workers_is_said_and_the_study_goes_on_once_one_join
         finally:
             joins.cancel()
     assert result.ran == 1
-    said = [line for line in capfd.readouterr().err.splitlines() if "has no worker" in line]
+    said = [line for line in capfd.readouterr().err.splitlines() if line.startswith("study: ")]
     assert said == [f"study: the Dask scheduler {cluster.scheduler_address} has no worker; the 1 run not finished "
-                    "waits for one (Ctrl-C stops the study, the finished runs keep their rows)"], said
+                    "waits for one (Ctrl-C stops the study, the finished runs keep their rows)",
+                    f"study: 1 worker joined the Dask scheduler {cluster.scheduler_address}; the study goes on"], said
 
 
 def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: Path) -> None:

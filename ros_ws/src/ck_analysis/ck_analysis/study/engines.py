@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 from ck_analysis.study.spec import Case
 from ck_analysis.study.worker import identity, ignore_interrupts, ready_pid, run_case
 from ck_contract.errors import CkDriveError
+from ck_contract.wording import counted
 
 if TYPE_CHECKING:
     from distributed import Client
@@ -176,6 +177,20 @@ def connect(address: str) -> Client:
         raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; {allowed}") from None
 
 
+def _say_workers(client: Client, left: int, said: bool) -> bool:
+    """Say on stderr that the scheduler of ``client`` has no worker for the ``left`` runs not
+    finished, or, once ``said``, that workers joined; returns whether it has none now."""
+    workers = len(client.scheduler_info().get("workers") or {})
+    if not workers and not said:
+        runs = "run not finished waits" if left == 1 else "runs not finished wait"
+        print(f"study: the Dask scheduler {client.scheduler.address} has no worker; the {left} {runs} "
+              "for one (Ctrl-C stops the study, the finished runs keep their rows)", file=sys.stderr, flush=True)
+    elif workers and said:
+        print(f"study: {counted(workers, 'worker')} joined the Dask scheduler {client.scheduler.address}; "
+              "the study goes on", file=sys.stderr, flush=True)
+    return not workers
+
+
 def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> Iterator[dict[str, Any]]:
     """Rows of ``cases`` run on the Dask cluster of ``client`` (:func:`connect`)."""
     from distributed import KilledWorker
@@ -188,20 +203,14 @@ def dask_rows(cases: Sequence[Case], bag_folder: str | None, client: Client) -> 
         by_key = {future.key: case for future, case in zip(futures, cases, strict=True)}
         for future in futures:
             future.add_done_callback(finished.put)
-        said = False
+        said = False  # that the scheduler has no worker
         for left in range(len(futures), 0, -1):
-            while True:
-                try:
+            future = None
+            while future is None:
+                with contextlib.suppress(queue.Empty):
                     future = finished.get(timeout=DASK_WORKER_CHECK_S)
-                    break
-                except queue.Empty:
-                    idle = not client.scheduler_info().get("workers")
-                    if idle and not said:
-                        runs = "run not finished waits" if left == 1 else "runs not finished wait"
-                        print(f"study: the Dask scheduler {client.scheduler.address} has no worker; the {left} {runs} "
-                              "for one (Ctrl-C stops the study, the finished runs keep their rows)",
-                              file=sys.stderr, flush=True)
-                    said = idle
+                if future is None or said:
+                    said = _say_workers(client, left, said)
             try:
                 row = future.result()
             except KilledWorker as exc:  # the run killed every worker that took it
