@@ -6,13 +6,16 @@ import contextlib
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
-from helpers import CKDRIVE, alive, launched, run_env, run_status, wait_for_nodes
+from helpers import BY_HAND, CKDRIVE, alive, launched, run_env, run_status, wait_for_nodes
 
 from ck_analysis.bag import read_bag
+from ck_contract.params import default_params_path
+from ck_drive.domains import DomainLease
 from ck_drive.shm_sweep import FAST_DDS_FILE, SHM_DIR
 
 
@@ -122,3 +125,38 @@ def test_a_node_process_that_reports_its_own_failure_is_named_once(tmp_path: Pat
     assert error.startswith("error: run failed: node 'master' failed: following-error trip at step "), error
     assert error.count("failed:") == 2 and "(process " in error and "went quiet" not in error, error
     check_incomplete_bag(bag, "following-error trip")
+
+
+def test_a_node_killed_in_a_graph_started_by_hand_is_named_in_the_bag(tmp_path: Path) -> None:
+    """The six executables started alone, as ``ros2 run`` starts them; the DOB killed (SIGKILL)
+    mid-run. The others stop waiting for it, each exiting 1, and the recorder's bag, marked
+    incomplete, names the DOB as the node whose output went missing first."""
+    lease = DomainLease()
+    procs: dict[str, subprocess.Popen[str]] = {}
+    try:
+        for _package, name in BY_HAND:
+            procs[name] = subprocess.Popen(
+                [str(Path(sys.executable).parent / name), "--ros-args", "--params-file", str(default_params_path()),
+                 "-r", "__ns:=/ck", "-p", "run.scenario:=accuracy_10s", "-p", "lockstep.timeout_s:=2.0"],
+                env={**os.environ, **lease.env()}, cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT, text=True)
+        deadline = time.monotonic() + 120
+        while not any(part.stat().st_size > 50_000 for part in tmp_path.rglob("*.part")):  # a chunk is written
+            assert time.monotonic() < deadline, "the recording did not start"
+            assert all(p.poll() is None for p in procs.values()), {n: p.poll() for n, p in procs.items()}
+            time.sleep(0.05)
+        procs["dob_node"].kill()
+        outputs = {name: p.communicate(timeout=60)[0] for name, p in procs.items()}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        lease.release()
+    assert procs["dob_node"].returncode == -signal.SIGKILL
+    for name in ("plant_node", "injector_node", "master_node", "slave_node", "recorder_node"):
+        assert procs[name].returncode == 1, (name, outputs[name])
+    bag, = tmp_path.rglob("*.mcap")
+    assert not list(tmp_path.rglob("*.part"))
+    check_incomplete_bag(bag, "the output of node 'dob' went missing first")
+    assert "the output of node 'dob' went missing first" in outputs["recorder_node"]

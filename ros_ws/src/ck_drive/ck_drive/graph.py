@@ -72,15 +72,6 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
                 os.environ[name] = value
 
 
-def first_missing_node(recorder: RecorderNode) -> str | None:
-    """The node whose outputs alone have the fewest recorded messages (the first to stop
-    publishing); None when the fewest are shared by several nodes' topics."""
-    low = min(recorder.counts.values())
-    owners = {wiring.publisher_of(spec.name) for spec in t.TOPICS
-              if recorder.counts[recorder.resolve_topic_name(spec.name)] == low}
-    return owners.pop() if len(owners) == 1 else None
-
-
 WAITING_REPORT_S = 10.0
 """While a run with outside nodes has not started, the launcher says what it waits for this often (s)."""
 
@@ -391,7 +382,7 @@ def run_processes(spec: RunSpec, writer: BagWriter, progress: Progress) -> int:
                 if code == 0 or (code is None and not reported_error(logs[role])):
                     continue
                 own = last_error_line(logs[role]).removeprefix(f"node {role!r} failed: ")
-                culprit = first_missing_node(recorder)
+                culprit = recorder.first_quiet_node()
                 if code is None and failed_waiting(own) and culprit not in (None, role) and (
                         culprit not in children or children[culprit].poll() is None):
                     # The reporter waited for a node that stopped publishing: name that node first.

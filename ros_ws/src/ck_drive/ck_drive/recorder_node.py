@@ -30,7 +30,7 @@ from rcl_interfaces.msg import ParameterDescriptor, ParameterEvent
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from ck_contract import cdr, messages, pacing
+from ck_contract import cdr, messages, pacing, wiring
 from ck_contract import topics as t
 from ck_contract.errors import BagError, CkDriveError
 from ck_contract.executable import raise_if_interrupted
@@ -219,6 +219,14 @@ class RecorderNode(Node):
         names = [name for name, c in self.counts.items() if c == low]
         return ", ".join(repr(n) for n in names) + f" after {low} messages"
 
+    def first_quiet_node(self) -> str | None:
+        """The node whose outputs alone have the fewest recorded messages (the first to stop
+        publishing); None when the fewest are shared by several nodes' topics."""
+        low = min(self.counts.values())
+        owners = {wiring.publisher_of(spec.name) for spec in t.TOPICS
+                  if self.counts[self.resolve_topic_name(spec.name)] == low}
+        return owners.pop() if len(owners) == 1 else None
+
 
 def standalone_bag_path(bag_path: str, scenario_name: str) -> Path:
     """The bag a recorder started alone writes: ``bag_path`` itself, or, when it names a folder
@@ -285,8 +293,10 @@ def record(node: RecorderNode, executor: Any) -> None:
                 raise CkDriveError(f"node 'recorder': the plant published no step 0 within "
                                    f"lockstep.start_timeout_s = {start_timeout_s:g} s")
         elif now - last_change > timeout_s:
+            culprit = node.first_quiet_node()
+            first = "" if culprit is None else f"the output of node {culprit!r} went missing first; "
             raise CkDriveError(f"node 'recorder': no message for {now - last_change:.1f} s "
-                               f"(lockstep.timeout_s = {timeout_s:g} s); quiet topics: {node.quiet_topics()}")
+                               f"(lockstep.timeout_s = {timeout_s:g} s); {first}quiet topics: {node.quiet_topics()}")
 
 
 def main(args: list[str] | None = None) -> None:
