@@ -235,9 +235,10 @@ def test_the_shipped_master_started_as_the_waiting_line_says_runs_the_runs_scena
     try:
         assert launcher.stderr is not None
         line = next(line for line in launcher.stderr if "waiting for the outside node 'master'" in line)
-        domain = re.search(r"ROS_DOMAIN_ID=(\d+)", line).group(1)
+        told = dict(re.findall(r"(ROS_\w+)=(\w+)", line.split("; it reads", 1)[0]))
+        assert set(told) == {"ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"}, line
         command = re.search(r"\(the shipped node: (master_node [^)]*)\)", line).group(1).split()
-        env = {**run_env(), "ROS_DOMAIN_ID": domain, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+        env = {**run_env(), **told}
         master = subprocess.Popen([str(Path(sys.executable).parent / command[0]), *command[1:]], env=env,
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         _, err = launcher.communicate(timeout=180)

@@ -13,7 +13,7 @@ from ck_drive.graph import outside_node_instructions
 
 @pytest.mark.parametrize("role", wiring.MODEL_NODES)
 def test_the_instructions_name_every_input_and_output_as_the_graph_resolves_it(role: str) -> None:
-    text = outside_node_instructions(role, 7, 10.0, Path("/tmp/params.yaml"))
+    text = outside_node_instructions(role, {"ROS_DOMAIN_ID": "7"}, 10.0, Path("/tmp/params.yaml"))
     reads, writes = text.split("; it reads ", 1)[1].split("; it publishes ", 1)
     writes = writes.split(", each stamped", 1)[0]
     assert [r.rsplit(" (step", 1)[0] for r in reads.split("; it publishes")[0].split(", ")] == [

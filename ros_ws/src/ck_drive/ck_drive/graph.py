@@ -14,7 +14,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -98,7 +98,7 @@ class GraphRun:
     def ask_for_outside_nodes(self) -> None:
         """Tell on stderr what each outside node (``--external``) must do to join the run."""
         for role in self.spec.external:
-            print(outside_node_instructions(role, self.lease.domain_id, self.start_timeout_s, self.params_path),
+            print(outside_node_instructions(role, self.lease.env(), self.start_timeout_s, self.params_path),
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
@@ -329,14 +329,17 @@ def last_error_line(log_path: Path) -> str:
         (line for line in reversed(_log_lines(log_path)) if line and not line.startswith("[INFO]")), "")
 
 
-def outside_node_instructions(role: str, domain_id: int, start_timeout_s: float, params_path: Path) -> str:
-    """What an outside node must do to take ``role``'s place in the run (docs/contract.md), and the
+def outside_node_instructions(role: str, environment: Mapping[str, str], start_timeout_s: float,
+                              params_path: Path) -> str:
+    """What an outside node must do to take ``role``'s place in the run (docs/contract.md): the
+    ``environment`` that puts it in the run's domain (:meth:`DomainLease.env`), its topics, and the
     run's parameter file, scenario included, which the shipped node of the role takes as it is."""
     reads = ", ".join(resolved(name) + (f" (step k-{lag})" if lag else " (step k)")
                       for name, lag in wiring.INPUTS[role])
     writes = ", ".join(resolved(name) for name in wiring.OUTPUTS[role])
+    start_with = " ".join(f"{name}={value}" for name, value in environment.items())
     return (f"waiting for the outside node {role!r}: start it as node {role!r} in namespace {NAMESPACE!r}, "
-            f"ROS_DOMAIN_ID={domain_id}; it reads {reads}; it publishes {writes}, each stamped t_k; once matched "
+            f"with {start_with}; it reads {reads}; it publishes {writes}, each stamped t_k; once matched "
             f"it publishes '{role}' on {NAMESPACE}/{READY_TOPIC} (docs/contract.md); "
             f"the run's parameters, scenario included, are in {str(params_path)!r} (the shipped node: "
             f"{role}_node --ros-args -r __ns:={NAMESPACE} --params-file {params_path}); "
