@@ -193,3 +193,31 @@ def test_a_node_whose_teardown_hangs_ends_itself(tmp_path: Path) -> None:
 def _cpus_of_threads(pid: int) -> dict[int, frozenset[int]]:
     """The CPUs each thread of process ``pid`` may run on."""
     return {int(tid): frozenset(os.sched_getaffinity(int(tid))) for tid in os.listdir(f"/proc/{pid}/task")}
+
+
+DEFECT_AT_START = """
+import sys
+from ck_master_ctrl_pkg import master_node
+
+def broken_init(self, **kwargs):
+    raise KeyError("gain_table")  # a defect of the node's own code
+
+master_node.MasterNode.__init__ = broken_init
+sys.exit(master_node.main())
+"""
+
+
+def test_a_node_with_a_defect_exits_1_on_one_line_naming_where_it_was_raised(tmp_path: Path) -> None:
+    lease = DomainLease()
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", DEFECT_AT_START, "--ros-args", "--params-file", str(default_params_path()),
+             "-r", "__ns:=/ck", "-p", "run.scenario:=step"],
+            env={**os.environ, **lease.env()}, cwd=tmp_path, stdin=subprocess.DEVNULL, capture_output=True,
+            text=True, timeout=60)
+    finally:
+        lease.release()
+    assert done.returncode == 1, done.stderr
+    assert done.stderr.strip().count("\n") == 0, done.stderr
+    assert done.stderr.strip() == "error: node 'start-up': KeyError: 'gain_table' (<string>:6 in broken_init)"
+    assert not list(tmp_path.iterdir())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,10 @@ class BrokenMaster(MasterNode):
         super().compute(k, inputs)
 
 
+BROKEN_LINE = inspect.getsourcelines(BrokenMaster.compute)[1] + 2
+"""The line of BrokenMaster's division by zero."""
+
+
 class MisnamedMaster(ckdrive.LockstepNode):
     """Names itself after another role."""
 
@@ -54,9 +59,11 @@ def test_a_user_class_runs_in_place_of_ours_and_the_bag_names_it(tmp_path: Path)
 def test_a_user_node_that_raises_stops_the_run_naming_it(tmp_path: Path):
     bag = tmp_path / "broken.mcap"
     with pytest.raises(ckdrive.RunFailed, match=r"node 'master' failed: .*BrokenMaster\.compute raised at step 20: "
-                                                r"ZeroDivisionError") as failed:
+                                                r"ZeroDivisionError: division by zero \(\S+/test_user_nodes\.py:"
+                                                rf"{BROKEN_LINE} in compute\)") as failed:
         ckdrive.run("step", executor="composed", nodes={"master": BrokenMaster}, bag=bag, check=True)
     assert str(failed.value).count("node 'master' failed") == 1, failed.value
+    assert isinstance(failed.value.__cause__.__cause__, ZeroDivisionError)  # with its traceback
     assert str(failed.value).endswith(f"(bag {str(bag)!r} marked incomplete)")
     status = read_bag(bag).metadata["run_status"]
     assert status["complete"] == "false" and "BrokenMaster" in status["reason"]

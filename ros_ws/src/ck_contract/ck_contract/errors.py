@@ -27,3 +27,15 @@ class BagError(CkDriveError):
 
 class BagTruncated(BagError):
     """A bag ends before its summary and footer; what is complete may still be read."""
+
+
+def raised_at(exc: BaseException) -> str:
+    """Where ``exc`` was raised: ``FILE:LINE in FUNCTION`` of the innermost frame of its
+    traceback (``"no traceback"`` when it has none), for a one-line error about a defect."""
+    import traceback
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    if not frames:
+        return "no traceback"
+    last = frames[-1]
+    return f"{last.filename}:{last.lineno} in {last.name}"

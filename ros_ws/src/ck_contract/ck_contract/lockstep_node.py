@@ -30,7 +30,7 @@ from std_msgs.msg import String
 
 from ck_contract import cdr, messages, params, params_doc, transport, wiring
 from ck_contract import topics as t
-from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError
+from ck_contract.errors import CkDriveError, LockstepTimeout, ParameterError, raised_at
 from ck_contract.executable import (
     SIGINT_CODE,
     SIGTERM_CODE,
@@ -471,8 +471,8 @@ def spin_standalone(node_factory: Callable[[], LockstepNode], args: list[str] | 
             print(f"node {node.role}: interrupted (SIGINT)", file=sys.stderr, flush=True)
             code = SIGINT_CODE
         else:
-            print(f"error: node {node.role if node else 'start-up'!r}: {type(exc).__name__}: {exc}", file=sys.stderr,
-                  flush=True)
+            print(f"error: node {node.role if node else 'start-up'!r}: {type(exc).__name__}: {exc} "
+                  f"({raised_at(exc)})", file=sys.stderr, flush=True)
             code = 1
     finally:
         # The executor goes first: destroying a node it still holds can wait forever on the

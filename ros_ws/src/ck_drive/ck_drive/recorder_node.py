@@ -32,7 +32,7 @@ from std_msgs.msg import String
 
 from ck_contract import cdr, messages, pacing, wiring
 from ck_contract import topics as t
-from ck_contract.errors import BagError, CkDriveError
+from ck_contract.errors import BagError, CkDriveError, raised_at
 from ck_contract.executable import raise_if_interrupted
 from ck_contract.lockstep_node import (
     PROGRESS_EVERY_STEPS,
@@ -350,7 +350,7 @@ def main(args: list[str] | None = None) -> None:
         if node is not None and not node.context.ok():  # SIGINT shut the context down under a call
             code, reason = SIGINT_CODE, "interrupted (SIGINT)"
         else:
-            code, reason = 1, f"{type(exc).__name__}: {exc}"
+            code, reason = 1, f"{type(exc).__name__}: {exc} ({raised_at(exc)})"
             print(f"error: node 'recorder': {reason}", file=sys.stderr, flush=True)
     finally:
         with bounded_shutdown():

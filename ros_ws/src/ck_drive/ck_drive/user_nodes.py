@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from ck_contract.errors import CkDriveError, ParameterError
+from ck_contract.errors import CkDriveError, ParameterError, raised_at
 from ck_contract.lockstep_node import LockstepNode, NodeFailure
 
 NodeClasses = Mapping[str, type]
@@ -61,7 +61,7 @@ def _guarded(node: LockstepNode, role: str, cls: type) -> LockstepNode:
             raise
         except Exception as exc:
             raise NodeFailure(role, f"{class_name(cls)}.compute raised at step {k}: "
-                                    f"{type(exc).__name__}: {exc}") from exc
+                                    f"{type(exc).__name__}: {exc} ({raised_at(exc)})") from exc
 
     node.compute = guarded_compute  # type: ignore[method-assign]
     return node
@@ -73,7 +73,7 @@ def _build(role: str, cls: type, node_kwargs: dict[str, Any]) -> LockstepNode:
     except CkDriveError:
         raise
     except Exception as exc:
-        raise NodeFailure(role, f"{class_name(cls)}() raised {type(exc).__name__}: {exc}") from exc
+        raise NodeFailure(role, f"{class_name(cls)}() raised {type(exc).__name__}: {exc} ({raised_at(exc)})") from exc
     if node.role != role:
         node.destroy_node()
         raise NodeFailure(role, f"{class_name(cls)} names itself {node.role!r}; allowed: {role!r}")
