@@ -11,11 +11,12 @@ import time
 from pathlib import Path
 
 import pytest
-from helpers import BY_HAND, CKDRIVE, alive, launched, run_env, run_status, wait_for_nodes
+from helpers import BY_HAND, CKDRIVE, alive, launched, run_env, run_status, start_run, stop_run, wait_for_nodes
 
 from ck_analysis.bag import read_bag
 from ck_contract.params import default_params_path
 from ck_drive.domains import DomainLease
+from ck_drive.leftovers import MIN_AGE_S
 from ck_drive.shm_sweep import FAST_DDS_FILE, SHM_DIR
 
 
@@ -160,3 +161,43 @@ def test_a_node_killed_in_a_graph_started_by_hand_is_named_in_the_bag(tmp_path: 
     assert not list(tmp_path.rglob("*.part"))
     check_incomplete_bag(bag, "the output of node 'dob' went missing first")
     assert "the output of node 'dob' went missing first" in outputs["recorder_node"]
+
+
+def test_what_a_launcher_killed_outright_leaves_ckdrive_clean_removes(tmp_path: Path) -> None:
+    """SIGKILL reaches the launcher of a processes run: its nodes end (SIGTERM on their parent's
+    death), but its run folder, its recorder's Fast DDS files and its bag's ``.part`` stay.
+    ``ckdrive clean --dry-run`` names the folder and the files and removes nothing; ``ckdrive
+    clean`` removes them and keeps the ``.part``; run again, it finds nothing."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**run_env(), "TMPDIR": str(tmp)}
+    bag = tmp_path / "run.mcap"
+    part = bag.with_name(bag.name + ".part")
+    shm_before = fast_dds_files()
+    launcher = start_run(bag, env=env)
+    try:
+        wait_for_nodes(launcher, bag)
+        launcher.kill()
+    finally:
+        stop_run(launcher)
+    time.sleep(MIN_AGE_S + 1.0)  # the nodes have ended meanwhile, removing their own files
+    folder, = tmp.glob(f"ckdrive-run-{launcher.pid}-*")
+    left = fast_dds_files() - shm_before
+    assert part.exists() and left, "the killed launcher left its run folder, Fast DDS files and bag"
+
+    def clean(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([CKDRIVE, "clean", *args], env=env, capture_output=True, text=True, timeout=60)
+
+    dry = clean("--dry-run")
+    assert dry.returncode == 0 and dry.stderr == "", dry.stderr
+    assert f"would remove {folder} (its process {launcher.pid} is gone)" in dry.stdout.splitlines(), dry.stdout
+    assert "Fast DDS file" in dry.stdout and folder.exists() and left <= fast_dds_files()
+    done = clean()
+    assert done.returncode == 0 and done.stderr == "", done.stderr
+    assert f"removed {folder} (its process {launcher.pid} is gone)" in done.stdout.splitlines(), done.stdout
+    assert done.stdout.splitlines()[-1].startswith("removed "), done.stdout
+    assert not folder.exists() and not left & fast_dds_files()
+    assert part.exists()
+    again = clean()
+    assert (again.returncode, again.stdout.strip()) == (0, f"nothing left over (Fast DDS files made in the last "
+                                                           f"{MIN_AGE_S:g} s are kept)"), again.stdout

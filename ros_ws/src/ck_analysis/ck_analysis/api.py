@@ -15,7 +15,6 @@ message as its one-line error). docs/api.md shows each function at work.
 from __future__ import annotations
 
 import functools
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ from ck_analysis.bag import BagData, read_bag
 from ck_analysis.signals import RunSignals, extract_signals, followed_reference_m, run_params
 from ck_analysis.table import Table, bag_table, check_export_path
 from ck_contract.scenarios import SCENARIO_NAMES, builtin_scenario
+from ck_drive.leftovers import temporary_folder
 from ck_drive.runner import RunOutcome
 from ck_drive.user_nodes import NodeClasses
 
@@ -149,7 +149,7 @@ def run(
 
     check_node_classes(nodes or {}, executor)
     check_one_scenario(scenario, scenario_file)
-    with tempfile.TemporaryDirectory(prefix="ckdrive-api-") as tmp:
+    with temporary_folder("api") as tmp:
         path = Path(bag) if bag is not None else Path(tmp) / "run.mcap"
         spec = prepare(scenario, drive=drive, executor=executor,
                        params_file=None if params_file is None else str(params_file), overrides=overrides,

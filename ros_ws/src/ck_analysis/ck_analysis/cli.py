@@ -200,6 +200,10 @@ def _parser() -> argparse.ArgumentParser:
     sg.add_argument("--workers", type=int, default=None, help="local pool size (default: the CPUs available)")
     sg.add_argument("--no-progress", action="store_true", help="no progress bar")
 
+    cl = command("clean", "remove what ckdrive processes killed outright left behind: their temporary folders and "
+                          "Fast DDS shared-memory files no process uses (never a bag)")
+    cl.add_argument("--dry-run", action="store_true", help="say what would be removed, remove nothing")
+
     be = command("bench", "real-time factors of the executors and their messaging floors")
     _json_arg(be, "every measurement")
     be.add_argument("--repeats", type=int, default=3,
@@ -478,9 +482,26 @@ def _cmd_bench(a: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_clean(a: argparse.Namespace) -> int:
+    from ck_drive import leftovers
+
+    found = leftovers.find()
+    verb = "would remove" if a.dry_run else "removed"
+    gone = found if a.dry_run else leftovers.remove(found)
+    for line in gone.lines(verb):
+        print(line)
+    print(leftovers.summary(gone, verb))
+    kept = leftovers.LeftOver([f for f in found.folders if f not in gone.folders],
+                              {owner: names for owner, names in found.fast_dds.items() if owner not in gone.fast_dds})
+    for line in kept.lines("error: could not remove"):
+        print(line, file=sys.stderr)
+    return 1 if kept.folders or kept.fast_dds else 0
+
+
 COMMANDS = {"run": _cmd_run, "analyze": _cmd_analyze, "play": _cmd_play, "scenarios": _cmd_scenarios,
             "compare": _cmd_compare, "export": _cmd_export, "design": _cmd_design, "paper": _cmd_paper,
-            "study": _cmd_study, "strategies": _cmd_strategies, "bench": _cmd_bench}
+            "study": _cmd_study, "strategies": _cmd_strategies, "bench": _cmd_bench,
+            "clean": _cmd_clean}
 
 
 def check_output_file(path: str, flag: str) -> None:

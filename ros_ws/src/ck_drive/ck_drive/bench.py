@@ -38,7 +38,6 @@ import resource
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -48,6 +47,7 @@ from tqdm import tqdm
 
 from ck_contract.errors import CkDriveError
 from ck_contract.text_table import text_table
+from ck_drive.leftovers import temporary_folder
 from ck_drive.machine import describe, machine_facts
 from ck_drive.progress import Progress, bar_disabled
 from ck_drive.realtime import check_priorities
@@ -327,7 +327,7 @@ def format_bench(result: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> None:
     """``python -m ck_drive.bench REQUEST_JSON``: one :func:`measure`, printed as JSON on stdout's last line."""
     request = json.loads((sys.argv if argv is None else argv)[1])
-    with tempfile.TemporaryDirectory(prefix="ckdrive-bench-") as folder:
+    with temporary_folder("bench") as folder:
         if request.pop("paced", False):
             result = measure_paced(**request, folder=Path(folder))
         else:

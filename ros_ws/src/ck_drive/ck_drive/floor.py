@@ -18,7 +18,6 @@ from __future__ import annotations
 import os
 import stat
 import sys
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -28,6 +27,7 @@ from ck_contract import topics as t
 from ck_contract import wiring
 from ck_contract.lockstep_node import LockstepNode, spin_standalone
 from ck_contract.records import ZERO_CONTENTS
+from ck_drive.leftovers import temporary_folder
 from ck_plant_pkg.plant_node import PlantNode
 
 if TYPE_CHECKING:  # the executor side is imported by the run functions: a floor node process needs none of it
@@ -119,7 +119,7 @@ def run_processes_floor(spec: RunSpec, writer: BagWriter, progress: Progress) ->
     """:func:`ck_drive.graph.run_processes` starting the floor nodes; returns the steps completed."""
     from ck_drive.graph import run_processes
 
-    with tempfile.TemporaryDirectory(prefix="ckdrive-floor-") as folder:
+    with temporary_folder("floor") as folder:
         base = floor_install_base(Path(folder))
         with mock.patch.dict(os.environ, {"CKDRIVE_INSTALL_BASE": str(base)}):
             return run_processes(spec, writer, progress)

@@ -11,7 +11,6 @@ import os
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -37,6 +36,7 @@ from ck_drive.bag_writer import BagWriter
 from ck_drive.domains import DomainLease
 from ck_drive.interrupts import RunInterrupted
 from ck_drive.launch_file import executable_path, launch_plan
+from ck_drive.leftovers import temporary_folder
 from ck_drive.progress import Progress
 from ck_drive.recorder_node import RecorderNode
 from ck_drive.run_spec import RunSpec
@@ -85,7 +85,7 @@ class GraphRun:
         self.progress = progress
         self._own_lease = spec.lease is None
         self.lease = DomainLease.for_environment() if spec.lease is None else spec.lease
-        self.tmp = tempfile.TemporaryDirectory(prefix="ckdrive-run-")
+        self.tmp = temporary_folder("run")
         self.params_path = Path(self.tmp.name) / "params.yaml"
         self.params_path.write_text(params_mod.params_to_yaml(spec.params), encoding="utf-8")
         self.timeout_s = float(spec.params["lockstep.timeout_s"])

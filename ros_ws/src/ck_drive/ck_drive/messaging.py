@@ -37,7 +37,6 @@ import statistics
 import struct
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -47,6 +46,7 @@ from ck_contract import topics as t
 from ck_contract import wiring
 from ck_contract.errors import CkDriveError
 from ck_contract.text_table import text_table
+from ck_drive.leftovers import temporary_folder
 
 WARM_UP_STEPS = 100
 """Steps before the timing starts (discovery settling, first allocations)."""
@@ -316,7 +316,7 @@ def measure(pattern_name: str, steps: int, pace: float = 0.0, priority: int = 0)
     children: dict[str, subprocess.Popen[bytes]] = {}
     try:
         env = {**os.environ, **lease.env()}
-        with tempfile.TemporaryDirectory(prefix="ckdrive-messaging-") as folder, fifo_scheduling(priority):
+        with temporary_folder("messaging") as folder, fifo_scheduling(priority):
             for role in pattern.roles():
                 with open(Path(folder) / f"{role}.log", "wb") as log:
                     children[role] = subprocess.Popen(

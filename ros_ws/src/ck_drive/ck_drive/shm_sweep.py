@@ -15,6 +15,7 @@ only while the port is locked, so it is judged with its port, never alone.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 from pathlib import Path
@@ -42,19 +43,19 @@ def files_in_use(shm_dir: Path = SHM_DIR) -> set[str]:
     return used
 
 
-def sweep(since_s: float, shm_dir: Path = SHM_DIR) -> list[str]:
-    """Remove the Fast DDS segments and ports of ``shm_dir`` that this user owns, that one of
-    their files was made at or after ``since_s`` (seconds since the epoch: what a run's own
-    processes made) and that no process uses any more (none of their files mapped or open: a
-    port's semaphore is opened only while it is locked, so it goes with its port); returns the
-    names of the files removed, sorted."""
+def left_over(made_from_s: float, made_before_s: float = math.inf, shm_dir: Path = SHM_DIR) -> dict[str, list[str]]:
+    """The Fast DDS segments and ports of ``shm_dir`` that this user owns, that no process uses
+    any more (none of their files mapped or open: a port's semaphore is opened only while it is
+    locked, so it goes with its port), and whose files were made (ctime, seconds since the epoch)
+    one at or after ``made_from_s`` and all before ``made_before_s``: segment or port -> the
+    names of its files, sorted."""
     uid = os.getuid()
     owners: dict[str, list[str]] = {}
-    recent: set[str] = set()
+    made: dict[str, list[float]] = {}
     try:
         entries = list(os.scandir(shm_dir))
     except OSError:
-        return []
+        return {}
     for entry in entries:
         match = FAST_DDS_FILE.match(entry.name)
         try:
@@ -63,19 +64,31 @@ def sweep(since_s: float, shm_dir: Path = SHM_DIR) -> list[str]:
             continue
         if match and stat.st_uid == uid:
             owners.setdefault(match.group(1), []).append(entry.name)
-            if stat.st_ctime >= since_s:
-                recent.add(match.group(1))
-    if not recent:
-        return []
+            made.setdefault(match.group(1), []).append(stat.st_ctime)
+    chosen = [owner for owner, times in made.items() if max(times) >= made_from_s and max(times) < made_before_s]
+    if not chosen:
+        return {}
     used = files_in_use(shm_dir)
+    return {owner: sorted(owners[owner]) for owner in sorted(chosen)
+            if not any(name in used for name in owners[owner])}
+
+
+def remove(groups: dict[str, list[str]], shm_dir: Path = SHM_DIR) -> list[str]:
+    """Remove the files of ``groups`` (:func:`left_over`) from ``shm_dir``; returns the names of
+    those removed, sorted."""
     removed = []
-    for owner in recent:
-        if any(name in used for name in owners[owner]):
-            continue
-        for name in owners[owner]:
+    for names in groups.values():
+        for name in names:
             try:
                 (shm_dir / name).unlink()
             except OSError:
                 continue
             removed.append(name)
     return sorted(removed)
+
+
+def sweep(since_s: float, shm_dir: Path = SHM_DIR) -> list[str]:
+    """Remove the Fast DDS segments and ports of ``shm_dir`` that no process uses any more and
+    that one of whose files was made at or after ``since_s`` (what a run's own processes made:
+    :func:`left_over`); returns the names of the files removed, sorted."""
+    return remove(left_over(since_s, shm_dir=shm_dir), shm_dir)

@@ -19,7 +19,6 @@ back into arrays, :func:`ck_analysis.bag.read_bag`, and its live parameter chang
 from __future__ import annotations
 
 import statistics
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from ck_analysis.study.spec import parse_spec
 from ck_analysis.study.table import read_rows
 from ck_contract.errors import CkDriveError
 from ck_contract.params import default_values
+from ck_drive.leftovers import temporary_folder
 from ck_drive.machine import describe, machine_facts
 
 SCENARIO = "reversal_disturbance"
@@ -47,7 +47,7 @@ def study_throughput(runs: int, workers: int) -> dict[str, Any]:
     if runs < 1 or workers < 1:
         raise CkDriveError(f"study bench with {runs} runs on {workers} workers; allowed: both >= 1")
     spec = parse_spec(SPEC.format(runs=runs, scenario=SCENARIO), "bench")
-    with tempfile.TemporaryDirectory(prefix="ckdrive-bench-study-") as folder:
+    with temporary_folder("bench-study") as folder:
         start = time.monotonic()
         result = run_study(spec, Path(folder), bags=False, workers=workers, show_progress=False, plots=False)
         whole_s = time.monotonic() - start
@@ -80,7 +80,7 @@ def run_breakdown(repeats: int) -> dict[str, float]:
     from ck_drive.runner import execute
 
     best = dict.fromkeys(STAGES, float("inf"))
-    with tempfile.TemporaryDirectory(prefix="ckdrive-bench-study-") as folder:
+    with temporary_folder("bench-study") as folder:
         for k in range(repeats):
             bag = Path(folder) / f"run{k}.mcap"
             t0 = time.process_time()

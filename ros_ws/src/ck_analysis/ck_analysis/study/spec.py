@@ -34,7 +34,6 @@ import itertools
 import json
 import math
 import sys
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,6 +48,7 @@ from ck_contract import params as params_mod
 from ck_contract.errors import CkDriveError, ParameterError, ScenarioError
 from ck_contract.params import Value
 from ck_contract.scenarios import DEFAULT_SCENARIO, SCENARIO_NAMES
+from ck_drive.leftovers import temporary_folder
 from ck_drive.run_spec import DRIVES, RunSpec, prepare
 
 CASE_AXES = {"scenarios": "scenario", "drives": "drive", "strategies": "strategy"}
@@ -261,7 +261,7 @@ def plan(spec: StudySpec, show_progress: bool = False) -> list[Case]:
     cases: list[Case] = []
     bar = tqdm(total=total, unit="run", desc="planning", file=sys.stderr, disable=bar_disabled(show_progress),
                leave=False)
-    with bar, tempfile.TemporaryDirectory(prefix="ckdrive-study-plan-") as folder:
+    with bar, temporary_folder("study-plan") as folder:
         stand_in = Path(folder) / "plan.mcap"  # prepare checks a bag path; each run gets its own later
         for scenario, drive, strategy in case_axes(spec):
             arguments, case_values = _case_overrides(scenario, drive, strategy)

@@ -22,6 +22,7 @@ from typing import Any
 from ck_analysis.analyze import analyze_bag
 from ck_analysis.study.spec import Case, metric_groups
 from ck_contract.errors import CkDriveError
+from ck_drive.leftovers import left_over_folders, temporary_folder
 from ck_drive.runner import RunFailed, execute
 
 MEMORY_FOLDER = Path("/dev/shm")
@@ -87,28 +88,13 @@ def _record_and_analyze(case: Case, bag_path: Path) -> dict[str, Any]:
     return row
 
 
-def _alive(pid: int) -> bool:
-    """True while process ``pid`` exists (or exists and is another user's)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
 def remove_folders_of_gone_workers(memory: Path) -> list[Path]:
     """Remove the run folders in ``memory`` whose worker process no longer exists (a worker
     killed mid-run leaves its bag there, in memory); returns them."""
-    removed = []
-    for folder in memory.glob(f"{MEMORY_PREFIX}*-*"):
-        pid = folder.name[len(MEMORY_PREFIX):].split("-", 1)[0]
-        if not pid.isdigit() or _alive(int(pid)) or folder.stat().st_uid != os.getuid():
-            continue
+    gone = [folder for folder in left_over_folders([memory]) if folder.name.startswith(MEMORY_PREFIX)]
+    for folder in gone:
         shutil.rmtree(folder, ignore_errors=True)
-        removed.append(folder)
-    return removed
+    return gone
 
 
 def run_case(case: Case, bag_folder: str | None) -> dict[str, Any]:
@@ -127,7 +113,7 @@ def run_case(case: Case, bag_folder: str | None) -> dict[str, Any]:
         if bag_path is None:
             memory = MEMORY_FOLDER if os.access(MEMORY_FOLDER, os.W_OK | os.X_OK) else Path(tempfile.gettempdir())
             remove_folders_of_gone_workers(memory)
-            with tempfile.TemporaryDirectory(prefix=f"{MEMORY_PREFIX}{os.getpid()}-", dir=memory) as folder:
+            with temporary_folder("study", memory) as folder:
                 row.update(_record_and_analyze(case, Path(folder) / "run.mcap"))
             row["bag"] = ""
         else:
