@@ -291,7 +291,9 @@ def test_figures_of_an_earlier_plan_are_removed_with_the_new_summary(tmp_path: P
     rows = [{"scenario": "step", "drive": "dual", "strategy": "", "complete": True, "run": i,
              "master.position_gain_per_s": g, "tracking.max_abs_error_um": 5.251275187848641 + i * 1e-15}
             for i, g in enumerate((50, 90, 70))]  # equal up to noise: one bar, not a crash
-    written = write_plots(spec, rows, summarize(spec, rows), folder)
+    summary = summarize(spec, rows)
+    assert summary["cases"][0]["metrics"]["tracking.max_abs_error_um"]["std"] == 0.0  # not 1e-15: one value
+    written = write_plots(spec, rows, summary, folder)
     assert sorted(p.name for p in folder.iterdir()) == sorted([*(p.name for p in written), "mine.png"])
     assert folder / "hist_tracking.max_abs_error_um.png" in written
 

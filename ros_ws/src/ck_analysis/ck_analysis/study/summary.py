@@ -52,8 +52,10 @@ def column(rows: Sequence[dict[str, Any]], name: str) -> np.ndarray:
 
 
 def _stats(values: np.ndarray) -> dict[str, float]:
-    out = {"n": int(values.size), "mean": float(values.mean()),
-           "std": float(values.std(ddof=1)) if values.size > 1 else math.nan,
+    """n, mean, std (0 for values that are one value up to floating-point noise, as the effects
+    take them: :func:`same_values`; NaN for one run), min, max and the percentiles."""
+    spread = math.nan if values.size < 2 else 0.0 if same_values(values) else float(values.std(ddof=1))
+    out = {"n": int(values.size), "mean": float(values.mean()), "std": spread,
            "min": float(values.min()), "max": float(values.max())}
     for q in PERCENTILES:
         out[f"p{q}"] = float(np.percentile(values, q))
