@@ -36,6 +36,12 @@ def test_every_numeric_group_is_compared_whatever_its_name():
     assert metric_rows(paced) == {"pacing.deadline_misses": 4.0}
 
 
+def test_each_runs_own_notes_follow_the_table_with_its_number() -> None:
+    noted = _result("b.mcap") | {"notes": ["friction: suggested --set master.friction_ff_N=1302"]}
+    text = format_comparison(compare_results([_result("a.mcap"), noted], ["a", "b"]))
+    assert text.splitlines()[-1] == "note, run 2 (b): friction: suggested --set master.friction_ff_N=1302"
+
+
 def test_runs_of_different_scenarios_are_compared_with_a_note():
     same = compare_results([_result("a.mcap"), _result("b.mcap")], ["a", "b"])
     assert same["notes"] == [] and "note:" not in format_comparison(same)

@@ -117,7 +117,9 @@ def _cell(value: float | None) -> str:
 
 
 def format_comparison(comparison: Mapping[str, Any]) -> str:
-    """A text table: one row per metric, each run's value, then each later run's difference (Δ)."""
+    """A text table: one row per metric, each run's value, then each later run's difference (Δ);
+    after it, each run's own notes (what its analysis left out and why, a friction fit's
+    suggestions), then the comparison's."""
     labels = [run["label"] for run in comparison["runs"]]
     header = ["metric", *labels, *(f"Δ {label}" for label in labels[1:])]
     rows = [[name, *map(_cell, row["values"]), *map(_cell, row["differences"][1:])]
@@ -134,6 +136,8 @@ def format_comparison(comparison: Mapping[str, Any]) -> str:
         lines.append("parameters: the same in all runs")
     lines.append("Δ: the run's value minus run 1's.")
     lines += text_table(header, rows, left_columns=1)
+    lines += [f"note, run {n + 1} ({run['label']}): {note}" for n, run in enumerate(comparison["runs"])
+              for note in run.get("notes", [])]
     lines += [f"note: {note}" for note in comparison.get("notes", [])]
     return "\n".join(lines)
 
