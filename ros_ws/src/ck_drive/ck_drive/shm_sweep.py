@@ -89,6 +89,6 @@ def remove(groups: dict[str, list[str]], shm_dir: Path = SHM_DIR) -> list[str]:
 
 def sweep(since_s: float, shm_dir: Path = SHM_DIR) -> list[str]:
     """Remove the Fast DDS segments and ports of ``shm_dir`` that no process uses any more and
-    that one of whose files was made at or after ``since_s`` (what a run's own processes made:
+    one of whose files was made at or after ``since_s`` (what a run's own processes made:
     :func:`left_over`); returns the names of the files removed, sorted."""
     return remove(left_over(since_s, shm_dir=shm_dir), shm_dir)
