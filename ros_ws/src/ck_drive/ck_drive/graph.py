@@ -63,8 +63,9 @@ def ros_context(lease: DomainLease, params_path: Path) -> Iterator[Context]:
     try:
         yield context
     finally:
-        rclpy.try_shutdown(context=context)
-        context.destroy()  # the DDS participant goes now, not at interpreter exit
+        with one_cpu():  # a node not destroyed yet takes the DDS participant with it here
+            rclpy.try_shutdown(context=context)
+            context.destroy()  # the DDS participant goes now, not at interpreter exit
         for name, value in saved.items():
             if value is None:
                 os.environ.pop(name, None)
