@@ -491,8 +491,7 @@ def _cmd_clean(a: argparse.Namespace) -> int:
     for line in gone.lines(verb):
         print(line)
     print(leftovers.summary(gone, verb))
-    kept = leftovers.LeftOver([f for f in found.folders if f not in gone.folders],
-                              {owner: names for owner, names in found.fast_dds.items() if owner not in gone.fast_dds})
+    kept = found.without(gone)
     for line in kept.lines("error: could not remove"):
         print(line, file=sys.stderr)
     return 1 if kept.folders or kept.fast_dds else 0

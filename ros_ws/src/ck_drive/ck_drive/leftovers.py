@@ -28,6 +28,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ck_contract.wording import counted
 from ck_drive import shm_sweep
 
 MIN_AGE_S = 10.0
@@ -88,9 +89,14 @@ class LeftOver:
         """One line per folder and per Fast DDS segment or port, each starting with ``verb``."""
         out = [f"{verb} {folder} (its process {FOLDER.match(folder.name).group(1)} is gone)"  # type: ignore[union-attr]
                for folder in self.folders]
-        out += [f"{verb} {shm_sweep.SHM_DIR / owner}: {len(names)} Fast DDS file{'' if len(names) == 1 else 's'} "
-                f"no process uses" for owner, names in self.fast_dds.items()]
+        out += [f"{verb} {shm_sweep.SHM_DIR / owner}: {counted(len(names), 'Fast DDS file')} no process uses"
+                for owner, names in self.fast_dds.items()]
         return out
+
+    def without(self, gone: LeftOver) -> LeftOver:
+        """What of this is not in ``gone``."""
+        return LeftOver([folder for folder in self.folders if folder not in gone.folders],
+                        {owner: names for owner, names in self.fast_dds.items() if owner not in gone.fast_dds})
 
 
 def find(now_s: float | None = None) -> LeftOver:
@@ -115,5 +121,4 @@ def summary(found: LeftOver, verb: str) -> str:
     files = sum(len(names) for names in found.fast_dds.values())
     if not found.folders and not files:
         return f"nothing left over (Fast DDS files made in the last {MIN_AGE_S:g} s are kept)"
-    return (f"{verb} {len(found.folders)} folder{'' if len(found.folders) == 1 else 's'} and "
-            f"{files} Fast DDS file{'' if files == 1 else 's'}")
+    return f"{verb} {counted(len(found.folders), 'folder')} and {counted(files, 'Fast DDS file')}"

@@ -65,7 +65,7 @@ def left_over(made_from_s: float, made_before_s: float = math.inf, shm_dir: Path
         if match and stat.st_uid == uid:
             owners.setdefault(match.group(1), []).append(entry.name)
             made.setdefault(match.group(1), []).append(stat.st_ctime)
-    chosen = [owner for owner, times in made.items() if max(times) >= made_from_s and max(times) < made_before_s]
+    chosen = [owner for owner, times in made.items() if made_from_s <= max(times) < made_before_s]
     if not chosen:
         return {}
     used = files_in_use(shm_dir)

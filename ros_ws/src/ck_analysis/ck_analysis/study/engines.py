@@ -177,10 +177,15 @@ def connect(address: str) -> Client:
         raise CkDriveError(f"scheduler {address!r}: cannot connect: {exc}; {allowed}") from None
 
 
+def worker_count(client: Client) -> int:
+    """How many workers the scheduler of ``client`` has now."""
+    return len(client.scheduler_info().get("workers") or {})
+
+
 def _say_workers(client: Client, left: int, said: bool) -> bool:
     """Say on stderr that the scheduler of ``client`` has no worker for the ``left`` runs not
     finished, or, once ``said``, that workers joined; returns whether it has none now."""
-    workers = len(client.scheduler_info().get("workers") or {})
+    workers = worker_count(client)
     if not workers and not said:
         runs = "run not finished waits" if left == 1 else "runs not finished wait"
         print(f"study: the Dask scheduler {client.scheduler.address} has no worker; the {left} {runs} "

@@ -102,8 +102,7 @@ def run_study(
         if client is None:
             engine = f"local pool of {counted(workers, 'worker')}"
         else:
-            workers_now = len(client.scheduler_info().get("workers", {}))
-            engine = f"Dask scheduler {scheduler} ({counted(workers_now, 'worker')})"
+            engine = f"Dask scheduler {scheduler} ({counted(engines.worker_count(client), 'worker')})"
         return replace(result, engine=engine)
     finally:
         if client is not None:
